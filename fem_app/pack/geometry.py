@@ -11,11 +11,13 @@ Conventions (used by every stage):
   ``(x - c)^T Q^{-1} (x - c) <= 1``.
 
 Relation to Yi, Wang and Sastry (2006): their eq. (1) writes the surface as
-``(X - X0)^T R_p^T C R_p (X - X0) = 1`` with ``R_p`` of eq. (3) mapping world to
-body coordinates, so ``R = R_p^T``. Eq. (3) is the z-y-z Euler rotation
-``R_p^T = Rz(phi) Ry(theta) Rz(gamma)``; its printed entry R22 contains a misprint
-(it should read ``cos(phi) cos(gamma) - cos(theta) sin(phi) sin(gamma)``), which
-:func:`euler_to_matrix` corrects. Eq. (4) (extreme points) is :func:`extreme_points`.
+``(X - X0)^T R_p^T C R_p (X - X0) = 1``, so the matrix ``R_p`` of eq. (3) maps world
+to body coordinates and its rows are the body axes; eq. (3) is the z-y-z Euler
+rotation ``R_p = Rz(phi) Ry(theta) Rz(gamma)``, and our body-to-world matrix is
+``R = R_p^T``. The printed entry R22 of eq. (3) contains a misprint (it should read
+``cos(phi) cos(gamma) - cos(theta) sin(phi) sin(gamma)``), which
+:func:`euler_to_matrix` corrects. Eq. (4) (extreme points along x, y, z) is
+:func:`extreme_points` with n = e_k and :func:`half_extents`.
 """
 
 from __future__ import annotations
@@ -82,15 +84,11 @@ def rotation_vector_to_quat(omega_dt: np.ndarray) -> np.ndarray:
     return np.concatenate([np.cos(half), k * v], axis=-1)
 
 
-def euler_to_matrix(theta, phi, gamma) -> np.ndarray:
-    """Body-to-world rotation for the paper's Euler angles, eq. (3): Rz(phi) Ry(theta) Rz(gamma).
-
-    This is the transpose of the printed matrix R of eq. (3), with the misprint
-    in R22 corrected. Angles in radians; broadcasts over arrays.
-    """
+def paper_rotation(theta, phi, gamma) -> np.ndarray:
+    """The paper's matrix R_p of eq. (3) (world to body), R22 corrected; broadcasts over arrays."""
     t, p, g = np.broadcast_arrays(*(np.asarray(v, float) for v in (theta, phi, gamma)))
     ct, st, cp, sp, cg, sg = np.cos(t), np.sin(t), np.cos(p), np.sin(p), np.cos(g), np.sin(g)
-    Rp = np.stack(  # the paper's R (world -> body), eq. (3), R22 corrected
+    return np.stack(
         [
             np.stack([cg * ct * cp - sp * sg, -sg * ct * cp - sp * cg, st * cp], -1),
             np.stack([cg * ct * sp + cp * sg, cp * cg - ct * sp * sg, st * sp], -1),
@@ -98,17 +96,22 @@ def euler_to_matrix(theta, phi, gamma) -> np.ndarray:
         ],
         -2,
     )
-    return Rp
+
+
+def euler_to_matrix(theta, phi, gamma) -> np.ndarray:
+    """Body-to-world rotation R = R_p^T for the paper's Euler angles (eq. 3), radians."""
+    return np.swapaxes(paper_rotation(theta, phi, gamma), -1, -2)
 
 
 def matrix_to_euler(R: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Inverse of :func:`euler_to_matrix`: (theta, phi, gamma) with theta in [0, pi]."""
-    R = np.asarray(R, float)
-    theta = np.arccos(np.clip(R[..., 2, 2], -1.0, 1.0))
-    st = np.sin(theta)
-    regular = st > 1e-9
-    phi = np.where(regular, np.arctan2(R[..., 1, 2], R[..., 0, 2]), 0.0)
-    gamma = np.where(regular, np.arctan2(R[..., 2, 1], -R[..., 2, 0]), np.arctan2(R[..., 1, 0], R[..., 0, 0]))
+    """Inverse of :func:`euler_to_matrix`: (theta, phi, gamma), theta in [0, pi], phi and gamma in (-pi, pi]."""
+    Rp = np.swapaxes(np.asarray(R, float), -1, -2)
+    theta = np.arccos(np.clip(Rp[..., 2, 2], -1.0, 1.0))
+    regular = np.sin(theta) > 1e-9
+    phi = np.where(regular, np.arctan2(Rp[..., 1, 2], Rp[..., 0, 2]), 0.0)
+    # at theta = 0 or pi only phi +- gamma is defined: put it all in gamma
+    gimbal = np.arctan2(Rp[..., 1, 0], Rp[..., 1, 1])
+    gamma = np.where(regular, np.arctan2(Rp[..., 2, 1], -Rp[..., 2, 0]), gimbal)
     return theta, phi, gamma
 
 

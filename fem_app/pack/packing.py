@@ -31,7 +31,7 @@ import numpy as np
 
 from ..errors import InputFileError
 from ..fileio import atomic_path, write_text_atomic
-from .geometry import canonical_quaternions, ellipsoid_volume, quat_to_matrix, shape_matrices
+from .geometry import ellipsoid_volume, quat_to_matrix, shape_matrices
 
 COLUMNS = ("id", "x", "y", "z", "a", "b", "c", "qw", "qx", "qy", "qz")
 MAGIC = "# fem_app packing v1"
@@ -111,7 +111,7 @@ def packing_to_csv(p: Packing) -> str:
         out.write(f"# {k} = {v}\n")
     cols = list(COLUMNS) + (["shell"] if p.shell is not None else [])
     out.write(",".join(cols) + "\n")
-    q = canonical_quaternions(p.quaternions)
+    q = np.where(p.quaternions[:, :1] < 0, -p.quaternions, p.quaternions)  # sign flip only: exact
     for i in range(p.count):
         row = [str(i + 1), *map(_fmt, p.centres[i]), *map(_fmt, p.axes[i]), *map(_fmt, q[i])]
         if p.shell is not None:
