@@ -24,10 +24,13 @@ def _base(tp: Any) -> Any:
     return tp
 
 
-def add_config_flags(parser: argparse.ArgumentParser, cls: type, helps: dict[str, str]) -> None:
+def add_config_flags(parser: argparse.ArgumentParser, cls: type, helps: dict[str, str],
+                     metavars: dict[str, tuple[str, ...]] | None = None) -> None:
+    """Add one flag per field of ``cls``; ``metavars`` names the values of tuple fields."""
+    metavars = metavars or {}
     hints = typing.get_type_hints(cls)
     defaults = {f.name: f.default for f in dataclasses.fields(cls)}
-    group = parser.add_argument_group(f"configuration keys (also settable in the config file)")
+    group = parser.add_argument_group("configuration keys (also settable in the config file)")
     for name, tp in hints.items():
         flag = "--" + name.replace("_", "-")
         tp = _base(tp)
@@ -45,7 +48,8 @@ def add_config_flags(parser: argparse.ArgumentParser, cls: type, helps: dict[str
         elif origin is tuple:
             args = typing.get_args(tp)
             n = "+" if (len(args) == 2 and args[1] is Ellipsis) else len(args)
-            group.add_argument(flag, nargs=n, type=args[0], metavar=name.upper()[:1], **kw)
+            meta = metavars.get(name, name.upper() if n == "+" else tuple(f"{name.upper()}{i + 1}" for i in range(n)))
+            group.add_argument(flag, nargs=n, type=args[0], metavar=meta, **kw)
         else:
             group.add_argument(flag, type=tp, metavar=name.upper(), **kw)
 

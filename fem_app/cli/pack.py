@@ -31,6 +31,8 @@ HELP = {
     "export_vtu": "also write OUTPUT.vtu (particle surfaces with particle_id) for ParaView",
 }
 
+METAVARS = {"box": ("LX", "LY", "LZ"), "axes": ("A", "B", "C"), "aspect_ratios": ("A/B", "A/C")}
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
@@ -41,7 +43,7 @@ def add_parser(sub) -> None:
     p.add_argument("-o", "--output", required=True, type=Path, help="packing file to write (CSV)")
     p.add_argument("--config", type=Path, help="TOML file; its [pack] table sets defaults for the flags")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
-    add_config_flags(p, _config_class(), HELP)
+    add_config_flags(p, _config_class(), HELP, METAVARS)
     p.set_defaults(func=run)
 
 
