@@ -32,3 +32,114 @@ def interpolation_points(V):
     """Reference interpolation points of a function space's element."""
     ip = V.element.interpolation_points
     return ip() if callable(ip) else ip
+
+
+# --- compress stage -------------------------------------------------------
+
+
+def gmsh_model_to_mesh(model, comm, rank: int = 0, gdim: int = 3):
+    """(mesh, cell_tags, facet_tags) from a gmsh model built on ``rank`` (physical groups -> tags)."""
+    import dolfinx.io.gmshio
+
+    return dolfinx.io.gmshio.model_to_mesh(model, comm, rank, gdim=gdim)
+
+
+def vector_function_space(msh, degree: int):
+    """Vector Lagrange space of the given degree."""
+    import dolfinx.fem
+
+    return dolfinx.fem.VectorFunctionSpace(msh, ("Lagrange", degree))
+
+
+def matrix_with_extra_blocks(J_form, inserters=()):
+    """PETSc matrix of bilinear form ``J_form`` whose sparsity also holds extra blocks.
+
+    Each callable in ``inserters`` receives the unassembled DOLFINx sparsity pattern
+    and may ``insert`` local block indices before it is assembled. Without inserters
+    this is ``dolfinx.fem.petsc.create_matrix``.
+    """
+    import dolfinx.fem
+    import dolfinx.fem.petsc
+
+    if not inserters:
+        return dolfinx.fem.petsc.create_matrix(J_form)
+    sp = dolfinx.fem.create_sparsity_pattern(J_form)
+    for insert in inserters:
+        insert(sp)
+    sp.assemble()
+    return dolfinx.cpp.la.petsc.create_matrix(J_form.mesh.comm, sp)
+
+
+def petsc_block_vector(index_map, bs: int):
+    """A ghosted PETSc vector on ``index_map`` with block size ``bs``."""
+    import dolfinx.la
+
+    return dolfinx.la.create_petsc_vector(index_map, bs)
+
+
+def xdmf_file(comm, path, mode: str):
+    """An XDMF file (HDF5 data) opened with ``mode`` 'w', 'a' or 'r'."""
+    import dolfinx.io
+
+    return dolfinx.io.XDMFFile(comm, str(path), mode)
+
+
+# --- mesh stage (fem_app.mesh): mesh creation, tags, XDMF -------------------------------------
+
+
+def create_tet_mesh(comm, cells: np.ndarray, x: np.ndarray):
+    """Distributed P1 tetrahedral mesh from cells (m, 4) of input node indices and nodes (n, 3).
+
+    The input may live on one rank (other ranks pass (0, 4) / (0, 3) arrays) or be
+    split in blocks across ranks (node index = global input row).
+    """
+    import ufl
+
+    domain = ufl.Mesh(ufl.VectorElement("Lagrange", ufl.tetrahedron, 1))
+    return dolfinx.mesh.create_mesh(comm, np.asarray(cells, np.int64), np.asarray(x, float), domain)
+
+
+def gmsh_node_permutation(cell_type: str, num_nodes: int) -> np.ndarray:
+    """Permutation p with dolfinx_nodes = gmsh_nodes[p] for a cell type name ("tetrahedron", "triangle")."""
+    return np.asarray(dolfinx.cpp.io.perm_gmsh(dolfinx.cpp.mesh.to_type(cell_type), num_nodes))
+
+
+def meshtags_from_input_entities(msh, dim: int, entities: np.ndarray, values: np.ndarray):
+    """MeshTags of entities given by *input* node indices (as passed to create_mesh), from any rank."""
+    local_entities, local_values = dolfinx.cpp.io.distribute_entity_data(
+        cpp_mesh(msh), dim, np.asarray(entities, np.int64), np.asarray(values, np.int32))
+    msh.topology.create_connectivity(dim, 0)
+    adj = dolfinx.cpp.graph.AdjacencyList_int32(local_entities)
+    return dolfinx.mesh.meshtags_from_entities(msh, dim, adj, np.asarray(local_values, np.int32))
+
+
+def exterior_facets(msh) -> np.ndarray:
+    """Local indices of exterior facets (owned and ghost) of a mesh."""
+    tdim = msh.topology.dim
+    msh.topology.create_connectivity(tdim - 1, tdim)
+    return np.asarray(dolfinx.mesh.exterior_facet_indices(msh.topology), np.int32)
+
+
+def write_xdmf_mesh(comm, path, msh, tags) -> None:
+    """Write a mesh (Grid name "mesh") and MeshTags (each under its ``.name``) to an XDMF/HDF5 pair."""
+    import dolfinx.io
+
+    tdim = msh.topology.dim
+    msh.topology.create_connectivity(tdim - 1, tdim)
+    with dolfinx.io.XDMFFile(comm, str(path), "w") as f:
+        f.write_mesh(msh)
+        for t in tags:
+            f.write_meshtags(t)
+
+
+def read_xdmf_mesh(comm, path, tag_names):
+    """Read the mesh "mesh" and the MeshTags called ``tag_names`` (cells or facets) from XDMF."""
+    import dolfinx.io
+
+    with dolfinx.io.XDMFFile(comm, str(path), "r") as f:
+        msh = f.read_mesh(name="mesh")
+        tdim = msh.topology.dim
+        msh.topology.create_entities(tdim - 1)
+        msh.topology.create_connectivity(tdim - 1, tdim)
+        tags = [f.read_meshtags(msh, name=n) for n in tag_names]
+    return msh, tags

@@ -1,0 +1,125 @@
+"""Geometric checks of a multi-body tetrahedral mesh (plain numpy/scipy on the arrays).
+
+* signed volume of a tetrahedron ``V = det[x1 - x0, x2 - x0, x3 - x0] / 6``;
+* dihedral angle at edge (i, j): the angle between the two faces that share it,
+  ``theta = pi - angle(n_k, n_l)`` with ``n_k`` the outward normal of the face
+  opposite vertex k (k, l the two other vertices); a regular tetrahedron has
+  ``arccos(1/3) = 70.53 deg`` everywhere, a degenerate (flat) one 0 or 180 deg;
+* bodies: connected components of the graph "two tetrahedra sharing a node";
+* exterior facets: triangles that belong to exactly one tetrahedron;
+* region volumes versus ``4/3 pi abc`` (the polyhedral mesh of a convex surface
+  with nodes on it is inscribed, so its volume is smaller, by ``O(h^2)``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+
+from ..pack.geometry import ellipsoid_volume
+
+_EDGES = np.array([[0, 1, 2, 3], [0, 2, 1, 3], [0, 3, 1, 2], [1, 2, 0, 3], [1, 3, 0, 2], [2, 3, 0, 1]])
+_FACES = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])  # face k is opposite vertex k
+
+
+def tet_volumes(x: np.ndarray, tets: np.ndarray) -> np.ndarray:
+    """Signed volumes (m,) of tetrahedra (m, 4)."""
+    p = x[tets]
+    e1, e2, e3 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0], p[:, 3] - p[:, 0]
+    return np.einsum("ni,ni->n", e1, np.cross(e2, e3)) / 6.0
+
+
+def dihedral_angles(x: np.ndarray, tets: np.ndarray) -> np.ndarray:
+    """Dihedral angles (m, 6) in degrees at the six edges of every tetrahedron."""
+    p = x[tets]  # (m, 4, 3)
+    normals = []
+    for k, (i, j, l) in enumerate(_FACES):
+        n = np.cross(p[:, j] - p[:, i], p[:, l] - p[:, i])
+        # orient outward: away from the opposite vertex k
+        sign = np.sign(np.einsum("ni,ni->n", n, p[:, i] - p[:, k]))
+        normals.append(n * sign[:, None])
+    normals = np.stack(normals, 1)
+    normals /= np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-300)
+    out = np.empty((len(tets), 6))
+    for e, (_, _, k, l) in enumerate(_EDGES):  # edge (i, j) is shared by the faces opposite k and l
+        cosang = np.clip(np.einsum("ni,ni->n", normals[:, k], normals[:, l]), -1.0, 1.0)
+        out[:, e] = 180.0 - np.degrees(np.arccos(cosang))
+    return out
+
+
+@dataclasses.dataclass
+class QualityReport:
+    """Summary of element quality (the numbers the issue asks to report)."""
+
+    cells: int
+    nodes: int
+    min_dihedral_deg: float
+    max_dihedral_deg: float
+    min_volume: float
+    max_volume: float
+    inverted: int  # tetrahedra with signed volume <= 0
+    degenerate: int  # tetrahedra with a dihedral angle below 1 degree or above 179
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    def __str__(self) -> str:
+        return (f"{self.cells} tets, {self.nodes} nodes, dihedral angles {self.min_dihedral_deg:.2f}-"
+                f"{self.max_dihedral_deg:.2f} deg, volumes {self.min_volume:.3g}-{self.max_volume:.3g}, "
+                f"{self.inverted} inverted, {self.degenerate} degenerate")
+
+
+def mesh_quality(x: np.ndarray, tets: np.ndarray) -> QualityReport:
+    """Minimum/maximum dihedral angle and volume, counts of inverted and degenerate tetrahedra."""
+    v = tet_volumes(x, tets)
+    d = dihedral_angles(x, tets)
+    return QualityReport(
+        cells=len(tets), nodes=len(np.unique(tets)),
+        min_dihedral_deg=float(d.min()), max_dihedral_deg=float(d.max()),
+        min_volume=float(v.min()), max_volume=float(v.max()),
+        inverted=int(np.count_nonzero(v <= 0)),
+        degenerate=int(np.count_nonzero((d.min(1) < 1.0) | (d.max(1) > 179.0))),
+    )
+
+
+def body_labels(tets: np.ndarray, n_nodes: int | None = None) -> tuple[int, np.ndarray]:
+    """Connected components of tetrahedra that share nodes: (count, label of every tetrahedron)."""
+    n_nodes = int(tets.max()) + 1 if n_nodes is None else n_nodes
+    m = len(tets)
+    # bipartite graph cells <-> nodes; components of cells follow
+    rows = np.repeat(np.arange(m), 4)
+    g = sp.coo_matrix((np.ones(4 * m), (rows, tets.ravel() + m)), shape=(m + n_nodes, m + n_nodes))
+    ncomp, lab = connected_components(g, directed=False)
+    cell_lab = lab[:m]
+    uniq, cell_lab = np.unique(cell_lab, return_inverse=True)
+    return len(uniq), cell_lab
+
+
+def exterior_facets(tets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Triangles (k, 3, sorted node indices) of tetrahedra that belong to one tetrahedron only,
+    and the index of that tetrahedron."""
+    faces = np.sort(tets[:, _FACES].reshape(-1, 3), axis=1)
+    owner = np.repeat(np.arange(len(tets)), 4)
+    uniq, inv, counts = np.unique(faces, axis=0, return_inverse=True, return_counts=True)
+    once = counts[inv.reshape(-1)] == 1
+    return faces[once], owner[once]
+
+
+def region_volumes(x: np.ndarray, tets: np.ndarray, tags: np.ndarray) -> dict[int, float]:
+    """Mesh volume of every tag."""
+    v = tet_volumes(x, tets)
+    uniq, inv = np.unique(tags, return_inverse=True)
+    return dict(zip(uniq.tolist(), np.bincount(inv.reshape(-1), weights=v).tolist()))
+
+
+def particle_volume_errors(data, packing) -> np.ndarray:
+    """Relative errors (N,) of each particle's mesh volume (core + shell) against 4/3 pi abc of its
+    outer surface."""
+    v = tet_volumes(data.x, data.tets)
+    pid = data.particle_of_cell
+    vol = np.bincount(pid, weights=v, minlength=packing.count + 1)[1:]
+    exact = ellipsoid_volume(packing.outer_axes)
+    return (vol - exact) / exact
