@@ -1,0 +1,94 @@
+"""The ``[compress]`` table of a run configuration: :class:`CompressConfig`.
+
+Every field is a TOML key of ``[compress]``; command-line flags of
+``fem-app compress`` override them one to one (see :mod:`fem_app.cli.compress`).
+Defaults follow Table 3 of the paper (E = 1e3) with nu = 0.3.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal
+
+from ..config import require
+
+
+@dataclasses.dataclass(frozen=True)
+class CompressConfig:
+    # material (E, nu of particle cores; shells fall back to the core values)
+    material: Literal["neo_hookean", "svk"] = "neo_hookean"
+    youngs_modulus: float = 1.0e3
+    poisson_ratio: float = 0.3
+    shell_youngs_modulus: float | None = None
+    shell_poisson_ratio: float | None = None
+    degree: int = 1
+    # plate motion: exactly one of plate_travel / final_volume_fraction
+    plate_travel: float | None = None
+    final_volume_fraction: float | None = None
+    plate_shear: tuple[float, float] = (0.0, 0.0)
+    # contact with the rigid walls and plate (Nitsche, Coulomb)
+    friction: float = 0.0
+    side_wall_friction: float | None = None
+    nitsche_gamma0: float = 50.0
+    nitsche_theta: int = 0
+    contact_quadrature_degree: int = 4
+    # floating-body regularisation c = alpha E / L^2 on the step increment
+    regularisation: float = 1.0e-4
+    # load stepping (fractions of the total plate motion)
+    steps: int = 20
+    min_step: float = 1.0e-4
+    max_step: float = 0.2
+    grow_factor: float = 1.5
+    easy_iterations: int = 5
+    # nonlinear / linear solver
+    linear_solver: Literal["gamg", "mumps"] = "gamg"
+    snes_rtol: float = 1.0e-9
+    snes_atol: float = 1.0e-10
+    snes_max_it: int = 25
+    petsc_options: tuple[str, ...] = ()
+    # outputs
+    fields_every: int = 1
+    checkpoint_every: int = 1
+
+    def validate(self) -> None:
+        s = "compress"
+        require(self.youngs_modulus > 0, f"{s}.youngs_modulus", "must be > 0")
+        require(-1.0 < self.poisson_ratio < 0.5, f"{s}.poisson_ratio", "must lie in (-1, 0.5)")
+        if self.shell_youngs_modulus is not None:
+            require(self.shell_youngs_modulus > 0, f"{s}.shell_youngs_modulus", "must be > 0")
+        if self.shell_poisson_ratio is not None:
+            require(-1.0 < self.shell_poisson_ratio < 0.5, f"{s}.shell_poisson_ratio", "must lie in (-1, 0.5)")
+        require(self.degree in (1, 2), f"{s}.degree", "must be 1 or 2")
+        require(
+            self.plate_travel is None or self.final_volume_fraction is None,
+            f"{s}.plate_travel",
+            "give either plate_travel or final_volume_fraction, not both",
+        )
+        if self.plate_travel is not None:
+            require(self.plate_travel >= 0, f"{s}.plate_travel", "must be >= 0 (downward plate motion)")
+        if self.final_volume_fraction is not None:
+            require(0 < self.final_volume_fraction < 1, f"{s}.final_volume_fraction", "must lie in (0, 1)")
+        require(self.friction >= 0, f"{s}.friction", "must be >= 0 (0 = frictionless)")
+        if self.side_wall_friction is not None:
+            require(self.side_wall_friction >= 0, f"{s}.side_wall_friction", "must be >= 0")
+        require(self.nitsche_gamma0 > 0, f"{s}.nitsche_gamma0", "must be > 0")
+        require(self.nitsche_theta in (-1, 0, 1), f"{s}.nitsche_theta", "must be -1, 0 or 1")
+        require(self.contact_quadrature_degree >= 1, f"{s}.contact_quadrature_degree", "must be >= 1")
+        require(self.regularisation >= 0, f"{s}.regularisation", "must be >= 0")
+        require(self.steps >= 1, f"{s}.steps", "must be >= 1")
+        require(0 < self.min_step <= self.max_step <= 1, f"{s}.min_step", "need 0 < min_step <= max_step <= 1")
+        require(self.grow_factor >= 1, f"{s}.grow_factor", "must be >= 1")
+        require(self.snes_max_it >= 1, f"{s}.snes_max_it", "must be >= 1")
+        require(self.snes_rtol > 0 and self.snes_atol > 0, f"{s}.snes_rtol", "tolerances must be > 0")
+        for opt in self.petsc_options:
+            require(
+                len(opt.split()) in (1, 2) and not opt.startswith("-"),
+                f"{s}.petsc_options",
+                f"'{opt}': each entry is 'name value' or 'name' without the leading '-'",
+            )
+        require(self.fields_every >= 1 and self.checkpoint_every >= 1, f"{s}.fields_every", "must be >= 1")
+
+    @property
+    def wall_friction(self) -> float:
+        """Friction coefficient of the side walls x = 0, Lx, y = 0, Ly."""
+        return self.friction if self.side_wall_friction is None else self.side_wall_friction

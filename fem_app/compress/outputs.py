@@ -1,0 +1,171 @@
+"""Results directory of a compression run.
+
+* ``history.csv``: one row per converged step (:data:`HISTORY_COLUMNS`), rewritten
+  atomically after every step, so it is always complete and valid.
+* ``fields.xdmf`` + ``fields.h5``: time series (time = load parameter t in [0, 1]) of
+  the displacement ``u`` (P1 point data), ``von_Mises`` (DG0 cell data, Cauchy stress),
+  ``particle_id`` (DG0) and ``contact_pressure`` (P1 point data, nominal pressure of all
+  rigid planes, lumped projection).
+* ``summary.json``: configuration, problem size, status and final values (atomic).
+* ``compress.log``: one line per step and per event (step cuts, regularisation ratio).
+
+Only rank 0 writes the small files; the XDMF file is written collectively.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .. import _dolfinx
+from ..fileio import write_text_atomic
+
+HISTORY_COLUMNS = (
+    "step",
+    "load",
+    "plate_displacement",
+    "plate_height",
+    "volume_fraction",
+    "plate_force",
+    "bottom_force",
+    "side_wall_force",
+    "plate_shear_force_x",
+    "plate_shear_force_y",
+    "max_von_mises",
+    "max_von_mises_over_E",
+    "newton_iterations",
+    "active_contacts",
+    "strain_energy",
+    "regularisation_work",
+    "regularisation_ratio",
+    "regularisation_force_z",
+    "step_size",
+)
+
+
+def step_record(problem, step: int, t: float, iterations: int, step_size: float, reg_work=0.0, reg_force=(0, 0, 0)) -> dict:
+    """The history row of the current (converged) state (forces from the contact tractions).
+
+    ``reg_work`` and ``reg_force`` are the regularisation work and force of the step just
+    taken (they vanish once u_prev is updated, so the stepper measures them).
+    """
+    Lx, Ly, Lz = problem.box
+    forces = problem.plane_forces()
+    height = Lz + t * problem.plate_motion[2]
+    energy = problem.assemble_scalar(problem.strain_energy_form)
+    work = reg_work
+    vm = problem.update_von_mises()
+    active = problem.update_contact_pressure()
+    return {
+        "step": step,
+        "load": t,
+        "plate_displacement": -t * problem.plate_motion[2],
+        "plate_height": height,
+        "volume_fraction": problem.volume() / (Lx * Ly * height),
+        "plate_force": forces["plate"][3],
+        "bottom_force": forces["bottom"][3],
+        "side_wall_force": sum(forces[w][3] for w in ("x0", "x1", "y0", "y1")),
+        "plate_shear_force_x": forces["plate"][0],
+        "plate_shear_force_y": forces["plate"][1],
+        "max_von_mises": vm,
+        "max_von_mises_over_E": vm / problem.cfg.youngs_modulus,
+        "newton_iterations": iterations,
+        "active_contacts": active,
+        "strain_energy": energy,
+        "regularisation_work": work,
+        "regularisation_ratio": work / energy if energy > 0 else 0.0,
+        "regularisation_force_z": reg_force[2],
+        "step_size": step_size,
+    }
+
+
+def history_csv(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=HISTORY_COLUMNS, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: (repr(float(r[k])) if isinstance(r[k], float) else r[k]) for k in HISTORY_COLUMNS})
+    return buf.getvalue()
+
+
+def read_history(path) -> list[dict]:
+    with open(path, newline="") as f:
+        return [
+            {k: (int(v) if k in ("step", "newton_iterations", "active_contacts") else float(v)) for k, v in r.items()}
+            for r in csv.DictReader(f)
+        ]
+
+
+class RunOutputs:
+    """Writes the results directory; ``resume=True`` appends to an existing run."""
+
+    def __init__(self, outdir, problem, resume: bool = False, progress: bool = True):
+        self.dir = Path(outdir)
+        self.problem = problem
+        self.comm = problem.comm
+        self.rank0 = self.comm.rank == 0
+        self.progress = progress and self.rank0
+        self.rows: list[dict] = []
+        self.t_start = time.perf_counter()
+        if self.rank0:
+            self.dir.mkdir(parents=True, exist_ok=True)
+        self.comm.barrier()
+        xdmf = self.dir / "fields.xdmf"
+        if resume and xdmf.exists():
+            self.fields = _dolfinx.xdmf_file(self.comm, xdmf, "a")
+        else:
+            self.fields = _dolfinx.xdmf_file(self.comm, xdmf, "w")
+            self.fields.write_mesh(problem.mesh)
+
+    def log(self, message: str) -> None:
+        if self.rank0:
+            with open(self.dir / "compress.log", "a", encoding="utf-8") as f:
+                f.write(f"{time.strftime('%Y-%m-%dT%H:%M:%S')} {message}\n")
+
+    def say(self, message: str) -> None:
+        """Log and, if progress is on, print (rank 0 only)."""
+        self.log(message)
+        if self.progress:
+            print(message, flush=True)
+
+    def write_fields(self, t: float) -> None:
+        p = self.problem
+        for f in (p.u, p.von_mises, p.particle_id, p.contact_pressure):
+            self.fields.write_function(f, t)
+
+    def write_history(self) -> None:
+        if self.rank0:
+            write_text_atomic(self.dir / "history.csv", history_csv(self.rows))
+
+    def add_step(self, row: dict, fields: bool, eta: float | None = None) -> None:
+        self.rows.append(row)
+        if fields:
+            self.write_fields(row["load"])
+        self.write_history()
+        left = f", {eta:.0f} s left" if eta is not None else ""
+        self.say(
+            f"step {row['step']:4d}  load {row['load']:.4f}  plate z {row['plate_height']:.5g}  "
+            f"vf {row['volume_fraction']:.4f}  F_plate {row['plate_force']:.5g}  F_bottom {row['bottom_force']:.5g}  "
+            f"Newton {row['newton_iterations']}  contacts {row['active_contacts']}  "
+            f"reg/strain energy {row['regularisation_ratio']:.2e}{left}"
+        )
+
+    def write_summary(self, summary: dict) -> None:
+        if self.rank0:
+            write_text_atomic(self.dir / "summary.json", json.dumps(summary, indent=2, default=_jsonable) + "\n")
+
+    def close(self) -> None:
+        self.fields.close()
+
+
+def _jsonable(x):
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    raise TypeError(type(x))

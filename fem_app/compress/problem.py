@@ -1,0 +1,246 @@
+"""The quasi-static compression problem: forms for bodies, rigid walls and plate.
+
+Weak form (reference configuration Omega_0 = union of all particles, surfaces Gamma_0):
+
+    R(u; v) = int_Omega0 P(F) : grad v dX                                  (hyperelastic bulk)
+            + int_Omega0 c (u - u_prev) . v dX                              (regularisation)
+            + sum_planes int_Gamma0 [Lambda.v - theta/gamma (T+Lambda).DT[v]] dGamma_0   (contact)
+
+with F = I + grad u, P = d psi/dF (:mod:`.materials`), the Nitsche contact terms of
+:mod:`.walls`, and the pseudo-viscous regularisation of floating bodies
+
+    c = alpha E_b / L_b^2,
+
+where L_b = (6 V_b / pi)^(1/3) is the equivalent diameter of particle b and u_prev the
+last converged load step. c acts only on the step increment, so it does not accumulate
+over the loading; its work int c |u - u_prev|^2 dX is logged against the strain energy
+int psi dX. It makes the Jacobian non-singular for particles that touch nothing.
+
+The plate moves by t * D (t in [0, 1] the load parameter, D = (s_x, s_y, -travel)).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import ufl
+from dolfinx import fem
+from mpi4py import MPI
+
+from .. import _dolfinx
+from ..errors import InfeasibleError, InputFileError
+from .config import CompressConfig
+from .materials import Material, cauchy_stress, lame, von_mises
+from .walls import container_planes, nitsche_plane_contact
+
+
+def _cell_volumes(msh) -> np.ndarray:
+    """Volumes of the owned cells (affine tetrahedra: |det(x1-x0, x2-x0, x3-x0)| / 6)."""
+    nloc = msh.topology.index_map(3).size_local
+    gdm = msh.geometry.dofmap.array.reshape(-1, len(msh.geometry.dofmap.links(0)))[:nloc, :4]
+    x = msh.geometry.x[gdm]
+    return np.abs(np.linalg.det(x[:, 1:] - x[:, :1])) / 6.0
+
+
+class CompressionProblem:
+    """Forms, functions and derived quantities of one compression run.
+
+    ``mesh, cell_tags, facet_tags, box`` are the mesh stage's objects (cell tag = particle
+    id, shells id + ``shell_offset``); ``frictions`` overrides the per-plane Coulomb
+    coefficients (keys bottom, plate, x0, x1, y0, y1).
+    """
+
+    def __init__(self, mesh, cell_tags, facet_tags, box, cfg: CompressConfig, shell_offset=None, frictions=None):
+        self.mesh, self.cell_tags, self.facet_tags = mesh, cell_tags, facet_tags
+        self.box = np.asarray(box, float).reshape(3)
+        self.cfg = cfg
+        self.comm = mesh.comm
+        self.shell_offset = shell_offset
+        self.material = Material(
+            cfg.material, cfg.youngs_modulus, cfg.poisson_ratio, cfg.shell_youngs_modulus, cfg.shell_poisson_ratio
+        )
+        self.V = _dolfinx.vector_function_space(mesh, cfg.degree)
+        self.u = fem.Function(self.V, name="u")
+        self.u_prev = fem.Function(self.V, name="u_prev")
+        self.Q0 = fem.FunctionSpace(mesh, ("DG", 0))
+        self.S1 = fem.FunctionSpace(mesh, ("Lagrange", 1))
+        self._setup_regions()
+        self._setup_plate()
+        self._setup_forms()
+
+    # -- regions ------------------------------------------------------------
+    def _setup_regions(self):
+        msh, ct = self.mesh, self.cell_tags
+        imap = msh.topology.index_map(3)
+        nloc, nall = imap.size_local, imap.size_local + imap.num_ghosts
+        tags = np.full(nall, -1, dtype=np.int64)
+        tags[ct.indices] = ct.values
+        if np.any(tags[:nloc] < 0):
+            raise InputFileError("mesh has cells without a region tag; re-run the mesh stage")
+        pid = tags.copy()
+        if self.shell_offset is not None:
+            pid = np.where(tags >= self.shell_offset, tags - self.shell_offset, tags)
+        # particle equivalent diameters from the owned cell volumes
+        ids = np.unique(np.concatenate(self.comm.allgather(np.unique(pid[:nloc]))))
+        slot = np.searchsorted(ids, pid[:nloc])
+        vol = np.zeros(len(ids))
+        np.add.at(vol, slot, _cell_volumes(msh))
+        vol = self.comm.allreduce(vol, op=MPI.SUM)
+        self.particle_ids = ids
+        self.particle_volumes = vol
+        self.initial_volume = float(vol.sum())
+        size = (6.0 * vol / np.pi) ** (1.0 / 3.0)
+        self.particle_size = size
+        E, nu = self.material.region_values(tags[:nloc], self.shell_offset)
+        mu, lmbda = lame(E, nu)
+        c = self.cfg.regularisation * E / size[slot] ** 2
+
+        def dg0(values, name):
+            f = fem.Function(self.Q0, name=name)
+            f.x.array[self.Q0.dofmap.list.array[:nloc]] = values
+            f.x.scatter_forward()
+            return f
+
+        self.E = dg0(E, "E")
+        self.mu, self.lmbda, self.reg_coeff = dg0(mu, "mu"), dg0(lmbda, "lambda"), dg0(c, "c_reg")
+        self.particle_id = dg0(pid[:nloc].astype(float), "particle_id")
+        self.length_scale = float(np.mean(size))
+        # scalar P1 dof -> particle id (particles are disjoint, so each node has one id)
+        s_dofs = self.S1.dofmap.list.array.reshape(-1, 4)[:nall]
+        node_pid = np.full(self.S1.dofmap.index_map.size_local + self.S1.dofmap.index_map.num_ghosts, -1)
+        node_pid[s_dofs.ravel()] = np.repeat(pid, 4)
+        self.node_particle = node_pid
+
+    # -- plate ----------------------------------------------------------------
+    def _setup_plate(self):
+        cfg, (Lx, Ly, Lz) = self.cfg, self.box
+        if cfg.final_volume_fraction is not None:
+            travel = Lz - self.initial_volume / (Lx * Ly * cfg.final_volume_fraction)
+            if travel < 0:
+                raise InfeasibleError(
+                    f"final_volume_fraction {cfg.final_volume_fraction} is below the initial volume fraction "
+                    f"{self.initial_volume / (Lx * Ly * Lz):.4f}; ask for a larger one"
+                )
+        elif cfg.plate_travel is not None:
+            travel = cfg.plate_travel
+        else:
+            raise InfeasibleError("no plate motion given: set compress.plate_travel or compress.final_volume_fraction")
+        if travel >= Lz or self.initial_volume / (Lx * Ly * (Lz - travel)) >= 1.0:
+            raise InfeasibleError(
+                f"plate travel {travel:g} would squeeze the particles (volume {self.initial_volume:.4g}) into a "
+                f"container of volume {Lx * Ly * max(Lz - travel, 0):.4g}, inverting elements; reduce the travel"
+            )
+        self.travel = float(travel)
+        self.plate_motion = np.array([cfg.plate_shear[0], cfg.plate_shear[1], -travel], float)
+        c = self.cfg
+        fr = {"bottom": c.friction, "plate": c.friction}
+        fr.update({w: c.wall_friction for w in ("x0", "x1", "y0", "y1")})
+        self.frictions = fr
+        self.planes = container_planes(self.mesh, self.box, fr)
+        self.plate = next(p for p in self.planes if p.name == "plate")
+
+    def set_load(self, t_prev: float, t: float) -> None:
+        """Place the plate at load parameter t; the step from t_prev gives the plate increment."""
+        self.plate.point.value[:] = np.array([0.0, 0.0, self.box[2]]) + t * self.plate_motion
+        self.plate.increment.value[:] = (t - t_prev) * self.plate_motion
+
+    # -- forms --------------------------------------------------------------
+    def _setup_forms(self):
+        cfg, msh, u = self.cfg, self.mesh, self.u
+        v = ufl.TestFunction(self.V)
+        du = ufl.TrialFunction(self.V)
+        d = msh.geometry.dim
+        F = ufl.variable(ufl.Identity(d) + ufl.grad(u))
+        psi = self.material.energy(F, self.mu, self.lmbda)
+        P = ufl.diff(psi, F)
+        qb = 1 if cfg.degree == 1 else 4
+        dx_b = ufl.dx(domain=msh, metadata={"quadrature_degree": qb})
+        dx_m = ufl.dx(domain=msh, metadata={"quadrature_degree": 2 * cfg.degree})
+        ds_c = ufl.ds(domain=msh, metadata={"quadrature_degree": cfg.contact_quadrature_degree})
+        N = ufl.FacetNormal(msh)
+        h = ufl.CellDiameter(msh)
+        gamma = cfg.nitsche_gamma0 * self.E / h
+        du_step = u - self.u_prev
+        R = ufl.inner(P, ufl.grad(v)) * dx_b + self.reg_coeff * ufl.inner(du_step, v) * dx_m
+        self.contacts = [
+            nitsche_plane_contact(pl, u, self.u_prev, v, P, N, gamma, cfg.nitsche_theta, 1e-12 * cfg.youngs_modulus)
+            for pl in self.planes
+        ]
+        for ct in self.contacts:
+            R = R + ct.residual * ds_c
+        self.residual_ufl = R
+        self.jacobian_ufl = ufl.derivative(R, u, du)
+        self.residual_form = fem.form(R)
+        self.jacobian_form = fem.form(self.jacobian_ufl)
+        # derived quantities
+        self.force_forms = {
+            ct.plane.name: [fem.form(ct.force[i] * ds_c) for i in range(d)] + [fem.form(ct.pressure * ds_c)]
+            for ct in self.contacts
+        }
+        self.strain_energy_form = fem.form(psi * dx_b)
+        self.reg_work_form = fem.form(self.reg_coeff * ufl.inner(du_step, du_step) * dx_m)
+        self.reg_force_form = [fem.form(self.reg_coeff * du_step[i] * dx_m) for i in range(d)]
+        self.volume_form = fem.form(ufl.det(F) * dx_b)
+        w = ufl.TestFunction(self.S1)
+        self.pressure_node_forms = {ct.plane.name: fem.form(ct.pressure * w * ds_c) for ct in self.contacts}
+        self.surface_node_form = fem.form(w * ds_c)
+        ip = _dolfinx.interpolation_points(self.Q0)
+        sigma = cauchy_stress(P, F)
+        self.von_mises_expr = fem.Expression(von_mises(sigma), ip)
+        self.detF_expr = fem.Expression(ufl.det(F), ip)
+        self.von_mises = fem.Function(self.Q0, name="von_Mises")
+        self.contact_pressure = fem.Function(self.S1, name="contact_pressure")
+        self._detF = fem.Function(self.Q0)
+
+    # -- evaluation helpers -------------------------------------------------
+    def assemble_scalar(self, form) -> float:
+        return self.comm.allreduce(fem.assemble_scalar(form), op=MPI.SUM)
+
+    def plane_forces(self) -> dict[str, np.ndarray]:
+        """Per plane: (Fx, Fy, Fz, Fn) = force the bodies exert on it and its compressive normal part."""
+        return {name: np.array([self.assemble_scalar(f) for f in forms]) for name, forms in self.force_forms.items()}
+
+    def min_det_F(self) -> float:
+        self._detF.interpolate(self.detF_expr)
+        nloc = self.mesh.topology.index_map(3).size_local
+        local = self._detF.x.array[:nloc].min() if nloc else np.inf
+        return self.comm.allreduce(local, op=MPI.MIN)
+
+    def update_von_mises(self) -> float:
+        """Cellwise (DG0) von Mises stress of the Cauchy stress; returns its maximum."""
+        self.von_mises.interpolate(self.von_mises_expr)
+        nloc = self.mesh.topology.index_map(3).size_local
+        local = self.von_mises.x.array[:nloc].max() if nloc else 0.0
+        return self.comm.allreduce(local, op=MPI.MAX)
+
+    def update_contact_pressure(self) -> int:
+        """Nodal contact pressure (lumped L2 projection of sum of plane pressures on the surfaces).
+
+        Returns the number of active (particle, plane) contacts: pairs with a nodal pressure
+        above 1e-9 E (rounding noise of a touching but unloaded surface stays below).
+        """
+        from dolfinx.fem.petsc import assemble_vector
+        from petsc4py import PETSc
+
+        nloc = self.S1.dofmap.index_map.size_local
+        denom = assemble_vector(self.surface_node_form)
+        denom.ghostUpdate(PETSc.InsertMode.ADD, PETSc.ScatterMode.REVERSE)
+        total = np.zeros(nloc)
+        threshold = 1e-9 * self.cfg.youngs_modulus * denom.norm(PETSc.NormType.NORM_INFINITY)
+        pairs = []
+        for k, (name, form) in enumerate(self.pressure_node_forms.items()):
+            vec = assemble_vector(form)
+            vec.ghostUpdate(PETSc.InsertMode.ADD, PETSc.ScatterMode.REVERSE)
+            arr = vec.array_r[:nloc].copy()
+            total += arr
+            active = np.unique(self.node_particle[:nloc][arr > threshold])
+            pairs.append(np.stack([active, np.full(len(active), k)], axis=1))
+            vec.destroy()
+        d = denom.array_r[:nloc]
+        self.contact_pressure.x.array[:nloc] = np.divide(total, d, out=np.zeros(nloc), where=d > 0)
+        self.contact_pressure.x.scatter_forward()
+        denom.destroy()
+        allpairs = np.concatenate(self.comm.allgather(np.concatenate(pairs)))
+        return int(len(np.unique(allpairs, axis=0))) if len(allpairs) else 0
+
+    def volume(self) -> float:
+        return self.assemble_scalar(self.volume_form)

@@ -1,0 +1,194 @@
+"""PETSc SNES for the compression problem, with hooks for extra contact contributions.
+
+Newton (``newtonls``, line search ``l2`` by default: ``bt`` stalled and ``basic`` cycled
+on contact problems, see the shared notes) drives DOLFINx assembly of the residual and
+exact Jacobian of :class:`~fem_app.compress.problem.CompressionProblem`. The default
+linear solver is a Krylov method with GAMG and the six rigid-body modes as near-null
+space (CG for the symmetric frictionless theta = 1 variant, GMRES otherwise); MUMPS LU
+is the option ``linear_solver = "mumps"``. Any PETSc option can be passed through
+(``petsc_options``), overriding these defaults.
+
+Extra contributions (particle-particle contact, issue 5) plug in through the
+:class:`Contribution` protocol: they may extend the matrix sparsity, add entries to the
+residual vector and blocks to the Jacobian; the solver calls them in every evaluation.
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import Protocol
+
+import numpy as np
+from dolfinx import fem
+from dolfinx.fem.petsc import assemble_matrix, assemble_vector, create_vector
+from petsc4py import PETSc
+
+from .. import _dolfinx
+
+_ids = itertools.count()
+
+
+class Contribution(Protocol):
+    """Extra terms of the residual and Jacobian (e.g. particle-particle contact).
+
+    ``begin_step`` is called once per load step attempt (after the plate has moved, with
+    u = u_prev) and returns True when the sparsity needed by ``add_jacobian`` changed, so
+    the matrix must be rebuilt (``insert_sparsity`` is then called on the new,
+    unassembled pattern; insert every candidate block). ``add_residual`` adds into the
+    ghosted local residual array (owned + ghost dofs, blocked layout) before the FE
+    assembly; the solver then sums ghost contributions. ``add_jacobian`` adds blocks with
+    ``A.setValuesBlockedLocal...(..., ADD_VALUES)``; write every candidate block in every
+    call (zeros are fine), as PETSc squeezes unused slots at the first final assembly.
+    """
+
+    def begin_step(self, problem) -> bool: ...
+
+    def insert_sparsity(self, pattern) -> None: ...
+
+    def add_residual(self, problem, b_local: np.ndarray) -> None: ...
+
+    def add_jacobian(self, problem, A) -> None: ...
+
+
+def rigid_body_modes(V) -> PETSc.NullSpace:
+    """The six rigid-body modes (3 translations, 3 rotations) of a 3D vector space, orthonormalised."""
+    import dolfinx.la
+
+    imap = V.dofmap.index_map
+    nl = imap.size_local
+    x = V.tabulate_dof_coordinates()[:nl]
+    modes = np.zeros((6, nl, 3))
+    for k in range(3):
+        modes[k, :, k] = 1.0
+    modes[3, :, 0], modes[3, :, 1] = -x[:, 1], x[:, 0]
+    modes[4, :, 0], modes[4, :, 2] = x[:, 2], -x[:, 0]
+    modes[5, :, 2], modes[5, :, 1] = x[:, 1], -x[:, 2]
+    vecs = [_dolfinx.petsc_block_vector(imap, 3) for _ in range(6)]
+    for vec, mode in zip(vecs, modes):
+        vec.array[:] = mode.ravel()
+    dolfinx.la.orthonormalize(vecs)
+    return PETSc.NullSpace().create(vectors=vecs)
+
+
+def default_petsc_options(cfg) -> dict[str, str]:
+    """SNES/KSP options from the config (before the pass-through ``petsc_options``)."""
+    opts = {
+        "snes_type": "newtonls",
+        "snes_linesearch_type": "l2",
+        "snes_rtol": f"{cfg.snes_rtol:g}",
+        "snes_stol": "0",
+        "snes_max_it": str(cfg.snes_max_it),
+        "snes_divergence_tolerance": "-1",
+    }
+    if cfg.linear_solver == "mumps":
+        opts.update({"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"})
+    else:
+        symmetric = cfg.nitsche_theta == 1 and cfg.friction == 0 and cfg.wall_friction == 0
+        opts.update(
+            {
+                "ksp_type": "cg" if symmetric else "gmres",
+                "ksp_rtol": "1e-10",
+                "ksp_atol": "1e-30",
+                "ksp_max_it": "1000",
+                "pc_type": "gamg",
+                "pc_gamg_coarse_eq_limit": "1000",
+                "mg_levels_ksp_type": "chebyshev",
+                "mg_levels_pc_type": "jacobi",
+            }
+        )
+    for entry in cfg.petsc_options:
+        key, *val = entry.split()
+        opts[key] = val[0] if val else ""
+    return opts
+
+
+class NewtonSolver:
+    """SNES on the problem's residual/Jacobian plus any extra :class:`Contribution`."""
+
+    def __init__(self, problem, contributions=(), options: dict[str, str] | None = None):
+        self.problem = problem
+        self.contributions = list(contributions)
+        cfg = problem.cfg
+        self.prefix = f"compress{next(_ids)}_"
+        self.options = default_petsc_options(cfg) if options is None else options
+        self.options["snes_atol"] = f"{cfg.snes_atol * cfg.youngs_modulus * problem.length_scale**2:g}"
+        self.b = create_vector(problem.residual_form)
+        self.x = problem.u.vector.copy()
+        self.nullspace = rigid_body_modes(problem.V)
+        self.snes = PETSc.SNES().create(problem.comm)
+        self.snes.setOptionsPrefix(self.prefix)
+        opts = PETSc.Options()
+        for k, v in self.options.items():
+            opts[self.prefix + k] = v
+        self.snes.setFunction(self._residual, self.b)
+        self.A = None
+        self._build_matrix()
+        self.snes.setFromOptions()
+        self.snes.setConvergenceHistory(reset=True)
+
+    def _build_matrix(self):
+        if self.A is not None:
+            self.A.destroy()
+        self.A = _dolfinx.matrix_with_extra_blocks(
+            self.problem.jacobian_form, [c.insert_sparsity for c in self.contributions]
+        )
+        self.A.setNearNullSpace(self.nullspace)
+        self.snes.setJacobian(self._jacobian, self.A)
+
+    def _set_u(self, x):
+        u = self.problem.u
+        x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        x.copy(u.vector)
+        u.vector.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+
+    def _residual(self, snes, x, b):
+        self._set_u(x)
+        with b.localForm() as bl:
+            bl.set(0.0)
+            for c in self.contributions:
+                c.add_residual(self.problem, bl.array)
+        assemble_vector(b, self.problem.residual_form)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+
+    def _jacobian(self, snes, x, A, P):
+        A.zeroEntries()
+        if self.contributions:
+            for c in self.contributions:
+                c.add_jacobian(self.problem, A)
+            A.assemble(PETSc.Mat.AssemblyType.FLUSH)
+        assemble_matrix(A, self.problem.jacobian_form)
+        A.assemble()
+
+    def begin_step(self):
+        if any([c.begin_step(self.problem) for c in self.contributions]):
+            self._build_matrix()
+
+    def solve(self) -> tuple[bool, int, np.ndarray]:
+        """Newton from the current u; returns (converged, iterations, residual norm history)."""
+        self.begin_step()
+        self.problem.u.vector.copy(self.x)
+        self.snes.solve(None, self.x)
+        self._set_u(self.x)
+        reason = self.snes.getConvergedReason()
+        its = self.snes.getIterationNumber()
+        hist = np.array(self.snes.getConvergenceHistory()[0][: its + 1])
+        return reason > 0, its, hist
+
+    def residual_norm(self) -> float:
+        """||R(u)|| at the current u."""
+        self._residual(self.snes, self.problem.u.vector, self.b)
+        return self.b.norm()
+
+    def jacobian_matrix(self) -> PETSc.Mat:
+        """The assembled Jacobian at the current u."""
+        self._jacobian(self.snes, self.problem.u.vector, self.A, self.A)
+        return self.A
+
+    def destroy(self):
+        self.snes.destroy()
+        self.A.destroy()
+        self.b.destroy()
+        self.x.destroy()
+        opts = PETSc.Options()
+        for k in self.options:
+            opts.delValue(self.prefix + k)

@@ -1,0 +1,74 @@
+"""Adaptive load stepping in the plate-motion parameter t in [0, 1].
+
+Each step moves the plate from t to t + dt and solves with Newton from the last
+converged state. A step that fails (SNES diverged, or an element inverted, det F <= 0)
+is undone and retried with dt / 2; after a step that needed at most
+``easy_iterations`` Newton iterations dt grows by ``grow_factor`` (capped at
+``max_step``). When dt would fall below ``min_step`` the run stops with
+:class:`StepTooSmall`, leaving the outputs of every converged step in place.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from ..errors import InfeasibleError
+
+
+class StepTooSmall(InfeasibleError):
+    """The load step fell below the minimum without convergence."""
+
+
+@dataclasses.dataclass
+class StepState:
+    """The stepping state after a converged step (what a checkpoint must restore)."""
+
+    step: int = 0
+    t: float = 0.0
+    dt: float = 0.05
+
+
+@dataclasses.dataclass
+class StepResult:
+    state: StepState
+    iterations: int
+    residuals: list
+    step_size: float
+    cuts: int
+    regularisation_work: float  # int c |u - u_prev|^2 dX of the step
+    regularisation_force: list  # int c (u - u_prev) dX of the step (enters the force balance)
+
+
+def advance(problem, solver, state: StepState, log=print) -> StepResult:
+    """Take one converged load step from ``state`` (cutting as needed); updates u and u_prev."""
+    cfg = problem.cfg
+    dt = min(state.dt, 1.0 - state.t)
+    cuts = 0
+    while True:
+        t_new = 1.0 if state.t + dt >= 1.0 - 1e-12 else state.t + dt
+        problem.set_load(state.t, t_new)
+        problem.u.x.array[:] = problem.u_prev.x.array
+        ok, its, hist = solver.solve()
+        if ok and problem.min_det_F() <= 0:
+            ok = False
+        if ok:
+            break
+        problem.u.x.array[:] = problem.u_prev.x.array
+        cuts += 1
+        dt = dt / 2
+        log(f"step {state.step + 1}: no convergence (SNES reason {solver.snes.getConvergedReason()}), cut step to {dt:.3g}")
+        if dt < cfg.min_step:
+            problem.set_load(state.t, state.t)
+            raise StepTooSmall(
+                f"load step fell below min_step = {cfg.min_step:g} at plate displacement "
+                f"{state.t * problem.travel:.6g} (step {state.step}); outputs up to that step are valid; "
+                "try a smaller min_step, more steps, a larger regularisation or the mumps solver"
+            )
+    taken = t_new - state.t
+    work = problem.assemble_scalar(problem.reg_work_form)
+    reg_force = [problem.assemble_scalar(f) for f in problem.reg_force_form]
+    problem.u_prev.x.array[:] = problem.u.x.array
+    grow = cfg.grow_factor if (its <= cfg.easy_iterations and cuts == 0) else 1.0
+    new_dt = min(max(taken, dt) * grow, cfg.max_step)
+    new_state = StepState(step=state.step + 1, t=t_new, dt=new_dt)
+    return StepResult(new_state, its, [float(r) for r in hist], taken, cuts, work, reg_force)
