@@ -98,14 +98,21 @@ def body_labels(tets: np.ndarray, n_nodes: int | None = None) -> tuple[int, np.n
     return len(uniq), cell_lab
 
 
-def exterior_facets(tets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def face_keys(faces: np.ndarray, n_nodes: int) -> np.ndarray:
+    """One int64 key per triangle (k, 3), independent of vertex order (n_nodes^3 must fit in 63 bits)."""
+    f = np.sort(faces, axis=1).astype(np.int64)
+    return (f[:, 0] * n_nodes + f[:, 1]) * n_nodes + f[:, 2]
+
+
+def exterior_facets(tets: np.ndarray, n_nodes: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Triangles (k, 3, sorted node indices) of tetrahedra that belong to one tetrahedron only,
     and the index of that tetrahedron."""
-    faces = np.sort(tets[:, _FACES].reshape(-1, 3), axis=1)
-    owner = np.repeat(np.arange(len(tets)), 4)
-    uniq, inv, counts = np.unique(faces, axis=0, return_inverse=True, return_counts=True)
-    once = counts[inv.reshape(-1)] == 1
-    return faces[once], owner[once]
+    n_nodes = int(tets.max()) + 1 if n_nodes is None else n_nodes
+    faces = tets[:, _FACES].reshape(-1, 3)
+    keys = face_keys(faces, n_nodes)
+    _, inv, counts = np.unique(keys, return_inverse=True, return_counts=True)
+    once = counts[inv] == 1
+    return np.sort(faces[once], axis=1), np.repeat(np.arange(len(tets)), 4)[once]
 
 
 def region_volumes(x: np.ndarray, tets: np.ndarray, tags: np.ndarray) -> dict[int, float]:

@@ -30,6 +30,7 @@ import numpy as np
 _COUNTER = itertools.count()
 
 ALGORITHM_3D = {"delaunay": 1, "hxt": 10}
+MIN_DIHEDRAL_DEG = 5.0
 
 
 @dataclasses.dataclass
@@ -127,12 +128,36 @@ def mesh_reference(
     grading_size: float = 0.1,
     grading_radius: float = 1.0,
     algorithm: str = "delaunay",
+    min_dihedral: float = MIN_DIHEDRAL_DEG,
 ) -> ReferenceMesh:
     """Mesh one ellipsoid (semi-axes ``axes``, optional shell ``outer_axes``) in its body frame.
 
     ``size``, ``shell_size``, ``grading_size`` and ``grading_radius`` are lengths in
     the same units as ``axes``; ``points`` (k, 3) are grading points in the body frame.
+
+    gmsh occasionally leaves a sliver (a flat tetrahedron with its four nodes on the
+    surface) that its optimiser cannot remove. If the smallest dihedral angle is below
+    ``min_dihedral`` degrees the particle is remeshed with all sizes scaled by
+    1 - 0.01 k (k = 1..10, a fixed sequence, so the result stays deterministic) and
+    the best mesh is kept.
     """
+    from .quality import dihedral_angles
+
+    best, best_angle = None, -1.0
+    for k in range(11):
+        f = 1.0 - 0.01 * k
+        ref = _mesh_once(axes, outer_axes, size * f, None if shell_size is None else shell_size * f, points,
+                         grading_size * f, grading_radius, algorithm)
+        angle = float(dihedral_angles(ref.x, ref.tets).min())
+        if angle > best_angle:
+            best, best_angle = ref, angle
+        if angle >= min_dihedral:
+            break
+    return best
+
+
+def _mesh_once(axes, outer_axes, size, shell_size, points, grading_size, grading_radius, algorithm) -> ReferenceMesh:
+    """One gmsh run of :func:`mesh_reference`."""
     axes = np.asarray(axes, float)
     outer_axes = None if outer_axes is None else np.asarray(outer_axes, float)
     with gmsh_session() as gmsh:

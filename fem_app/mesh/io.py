@@ -1,0 +1,377 @@
+"""Mesh files: the gmsh ``.msh``, its JSON sidecar, the XDMF copy, and :func:`load_mesh`.
+
+Files written by ``fem-app mesh PACKING.csv -o meshes/NAME.msh``:
+
+``NAME.msh``
+    gmsh MSH 4.1 (binary). Per particle ``i``: a discrete volume entity and
+    physical volume group ``i`` (the core, or the whole particle), a discrete
+    surface entity and physical surface group ``i`` (its outer surface); for
+    core-shell particles also volume group ``i + shell_offset`` (the shell) and
+    surface group ``i + shell_offset`` (the core/shell interface). Physical names
+    ``particle i``, ``shell i``, ``surface i``, ``interface i``. Opens in gmsh.
+``NAME.json``
+    the sidecar that travels with the mesh: format tag, container ``box``,
+    ``particle_ids``, ``shell_offset``, tag scheme, the ``[mesh]`` settings used,
+    cell counts per tag, quality report, volume errors and timings.
+``NAME.xdmf`` + ``NAME.h5``
+    the same mesh for ParaView and for parallel reading: grid ``mesh``, cell
+    tags ``cell_tags``, facet tags ``facet_tags`` (outer surfaces) and, with
+    shells, ``interface_tags``.
+
+All files are first written under temporary names in the same directory and
+renamed into place at the end (HDF5 first, the sidecar last), so a failed run
+leaves no partial output and an earlier result stays intact.
+
+:func:`load_mesh` reads either the ``.msh`` (on rank 0 with gmsh, then
+distributed by DOLFINx; ``gmshio.read_from_msh`` is broken in 0.5.2) or the
+``.xdmf`` (parallel read), and returns a :class:`LoadedMesh`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .. import _dolfinx
+from ..errors import InputFileError
+from .reference import gmsh_session
+from .replicate import MeshData
+
+FORMAT = "fem_app mesh v1"
+
+
+def sidecar_path(path: str | os.PathLike) -> Path:
+    """The JSON sidecar next to a ``.msh`` or ``.xdmf`` file (same stem)."""
+    return Path(path).with_suffix(".json")
+
+
+# ---------------------------------------------------------------------------------------- writing
+
+
+def write_msh(data: MeshData, path: str | os.PathLike, binary: bool = True) -> None:
+    """Write the multi-body mesh as a gmsh MSH 4.1 file at ``path`` (not atomic; see :func:`commit`)."""
+    n = len(data.particle_ids)
+    off = data.shell_offset
+    core_cell = data.cell_tags.astype(np.int64) <= (off if off is not None else np.iinfo(np.int64).max)
+    # node classification: nodes of core cells belong to the core volume entity, the rest to the shell
+    node_in_core = np.zeros(len(data.x), bool)
+    node_in_core[data.tets[core_cell].ravel()] = True
+    with gmsh_session() as gmsh:
+        gmsh.model.add("fem_app_mesh")
+        try:
+            m = gmsh.model
+            face_off = np.r_[0, np.cumsum(np.bincount(data.facet_tags, minlength=n + 1)[1:])]
+            if off is not None:
+                int_counts = np.bincount(data.interface_tags - off, minlength=n + 1)[1:]
+                int_off = np.r_[0, np.cumsum(int_counts)]
+            elem = 1
+            for k, pid in enumerate(data.particle_ids.tolist()):
+                a, b = data.node_offsets[k], data.node_offsets[k + 1]
+                ca, cb = data.cell_offsets[k], data.cell_offsets[k + 1]
+                m.addDiscreteEntity(2, pid)
+                if off is None:
+                    m.addDiscreteEntity(3, pid, [pid])
+                else:
+                    m.addDiscreteEntity(2, pid + off)
+                    m.addDiscreteEntity(3, pid, [pid + off])
+                    m.addDiscreteEntity(3, pid + off, [pid, pid + off])
+                nodes = np.arange(a, b)
+                inner = node_in_core[a:b]
+                m.mesh.addNodes(3, pid, nodes[inner] + 1, data.x[a:b][inner].ravel())
+                if off is not None and not inner.all():
+                    m.mesh.addNodes(3, pid + off, nodes[~inner] + 1, data.x[a:b][~inner].ravel())
+                tets, tags = data.tets[ca:cb], data.cell_tags[ca:cb]
+                for vol in ([pid] if off is None else [pid, pid + off]):
+                    t = tets[tags == vol]
+                    m.mesh.addElementsByType(vol, 4, np.arange(elem, elem + len(t)), t.ravel() + 1)
+                    elem += len(t)
+                tri = data.facets[face_off[k]:face_off[k + 1]]
+                m.mesh.addElementsByType(pid, 2, np.arange(elem, elem + len(tri)), tri.ravel() + 1)
+                elem += len(tri)
+                if off is not None:
+                    tri = data.interface[int_off[k]:int_off[k + 1]]
+                    m.mesh.addElementsByType(pid + off, 2, np.arange(elem, elem + len(tri)), tri.ravel() + 1)
+                    elem += len(tri)
+                m.setPhysicalName(3, m.addPhysicalGroup(3, [pid], pid), f"particle {pid}")
+                m.setPhysicalName(2, m.addPhysicalGroup(2, [pid], pid), f"surface {pid}")
+                if off is not None:
+                    m.setPhysicalName(3, m.addPhysicalGroup(3, [pid + off], pid + off), f"shell {pid}")
+                    m.setPhysicalName(2, m.addPhysicalGroup(2, [pid + off], pid + off), f"interface {pid}")
+            gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
+            gmsh.option.setNumber("Mesh.Binary", 1 if binary else 0)
+            gmsh.option.setNumber("Mesh.SaveAll", 0)
+            gmsh.write(str(path))
+        finally:
+            gmsh.model.remove()
+
+
+def cells_per_tag(tags: np.ndarray) -> dict[int, int]:
+    """Number of cells of every tag value."""
+    u, c = np.unique(tags, return_counts=True)
+    return dict(zip(u.tolist(), c.tolist()))
+
+
+def sidecar_dict(data: MeshData, *, msh_name: str, xdmf_name: str | None, packing: str | None,
+                 config: dict, extra: dict | None = None) -> dict:
+    """The content of ``NAME.json`` (see the module docstring)."""
+    d = {
+        "format": FORMAT,
+        "mesh": msh_name,
+        "xdmf": xdmf_name,
+        "packing": packing,
+        "box": [float(v) for v in data.box],
+        "count": int(len(data.particle_ids)),
+        "particle_ids": [int(i) for i in data.particle_ids],
+        "shell_offset": data.shell_offset,
+        "tags": {
+            "cells": "particle id (core); particle id + shell_offset (shell)",
+            "facets": "particle id on the outer surface; particle id + shell_offset on the core/shell interface",
+        },
+        "method": "reference meshes replicated by affine maps",
+        "config": config,
+        "cells": int(len(data.tets)),
+        "nodes": int(len(data.x)),
+        "cells_per_tag": {str(k): v for k, v in cells_per_tag(data.cell_tags).items()},
+    }
+    d.update(extra or {})
+    return d
+
+
+def _tmp_name(path: Path) -> Path:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=path.parent)
+    os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; outputs get the usual permissions
+    return Path(tmp)
+
+
+@contextlib.contextmanager
+def staged_outputs(msh_path: str | os.PathLike, comm=None, xdmf: bool = True):
+    """Temporary names for NAME.msh, NAME.json and the XDMF pair; renamed into place on success.
+
+    Yields a dict with keys ``msh``, ``json`` and (if ``xdmf``) ``xdmf`` (a path whose
+    ``.h5`` sibling is written by the XDMF writer). Only rank 0 touches the files;
+    the XDMF temporary directory name is broadcast so all ranks write the same file.
+    On an exception every temporary is removed and existing outputs are untouched.
+    """
+    rank = 0 if comm is None else comm.rank
+    final = Path(msh_path)
+    stage: dict[str, Path] = {}
+    tmpdir = None
+    if rank == 0:
+        final.parent.mkdir(parents=True, exist_ok=True)
+        stage["msh"] = _tmp_name(final)
+        stage["json"] = _tmp_name(sidecar_path(final))
+        if xdmf:
+            tmpdir = Path(tempfile.mkdtemp(prefix=f".{final.stem}.", suffix=".tmp", dir=final.parent))
+            stage["xdmf"] = tmpdir / (final.stem + ".xdmf")
+    if comm is not None:
+        stage = comm.bcast(stage, root=0)
+    ok = False
+    try:
+        yield stage
+        ok = True
+    finally:
+        if comm is not None:
+            ok = all(comm.allgather(ok))
+        if rank == 0:
+            try:
+                if ok:
+                    if xdmf:
+                        for suffix in (".h5", ".xdmf"):
+                            os.replace(stage["xdmf"].with_suffix(suffix), final.with_suffix(suffix))
+                    os.replace(stage["msh"], final)
+                    os.replace(stage["json"], sidecar_path(final))
+            finally:
+                for key in ("msh", "json"):
+                    with contextlib.suppress(FileNotFoundError):
+                        os.unlink(stage[key])
+                if tmpdir is not None:
+                    shutil.rmtree(tmpdir, ignore_errors=True)
+
+
+def dolfinx_from_data(data: MeshData | None, comm):
+    """Create the distributed DOLFINx mesh and tags from arrays that live on rank 0 (None elsewhere).
+
+    Returns (mesh, cell_tags, facet_tags, interface_tags or None).
+    """
+    if comm.rank == 0:
+        cells, x = data.tets, data.x
+        ents = [(3, data.tets, data.cell_tags), (2, data.facets, data.facet_tags)]
+        has_shell = data.shell_offset is not None
+    else:
+        cells, x = np.zeros((0, 4), np.int64), np.zeros((0, 3))
+        ents = [(3, np.zeros((0, 4), np.int64), np.zeros(0, np.int32)),
+                (2, np.zeros((0, 3), np.int64), np.zeros(0, np.int32))]
+        has_shell = None
+    has_shell = comm.bcast(has_shell, root=0)
+    if has_shell:
+        ents.append((2, data.interface, data.interface_tags) if comm.rank == 0
+                    else (2, np.zeros((0, 3), np.int64), np.zeros(0, np.int32)))
+    msh = _dolfinx.create_tet_mesh(comm, cells, x)
+    tags = [_dolfinx.meshtags_from_input_entities(msh, d, e, v) for d, e, v in ents]
+    for t, name in zip(tags, ("cell_tags", "facet_tags", "interface_tags")):
+        t.name = name
+    return msh, tags[0], tags[1], tags[2] if has_shell else None
+
+
+def write_xdmf(path, msh, cell_tags, facet_tags, interface_tags=None) -> None:
+    """Write mesh + tags as XDMF (collective)."""
+    tags = [cell_tags, facet_tags] + ([interface_tags] if interface_tags is not None else [])
+    _dolfinx.write_xdmf_mesh(msh.comm, path, msh, tags)
+
+
+# ---------------------------------------------------------------------------------------- reading
+
+
+@dataclasses.dataclass
+class LoadedMesh:
+    """A mesh stage output loaded into DOLFINx (the interface of the compress stage)."""
+
+    mesh: object  # dolfinx.mesh.Mesh
+    cell_tags: object  # MeshTags (dim 3): particle id (core) or id + shell_offset (shell)
+    facet_tags: object  # MeshTags (dim 2) on exterior facets: particle id of the outer surface
+    box: np.ndarray  # (3,) container [0, Lx] x [0, Ly] x [0, Lz]
+    particle_ids: np.ndarray  # (N,)
+    shell_offset: int | None
+    interface_tags: object | None = None  # MeshTags (dim 2): id + shell_offset on core/shell interfaces
+    path: Path | None = None
+    packing: str | None = None
+    metadata: dict = dataclasses.field(default_factory=dict)
+
+    def particle_of_tag(self, tags: np.ndarray) -> np.ndarray:
+        """Particle ids of region tags (core or shell)."""
+        t = np.asarray(tags, np.int64)
+        return t if self.shell_offset is None else np.where(t > self.shell_offset, t - self.shell_offset, t)
+
+    def owned_cells_per_tag(self) -> dict[int, int]:
+        """Global number of cells of every cell tag, counting each cell once (owned cells only)."""
+        nloc = self.mesh.topology.index_map(3).size_local
+        keep = self.cell_tags.indices < nloc
+        vals = self.cell_tags.values[keep]
+        tags = np.array(sorted(int(k) for k in self.metadata["cells_per_tag"]), np.int64)
+        local = np.bincount(np.searchsorted(tags, vals), minlength=len(tags))[: len(tags)]
+        from mpi4py import MPI
+
+        total = self.mesh.comm.allreduce(np.asarray(local, np.int64), op=MPI.SUM)
+        return dict(zip(tags.tolist(), total.tolist()))
+
+
+def read_sidecar(path: str | os.PathLike) -> dict:
+    """The sidecar of a mesh file; InputFileError if it is missing or not ours."""
+    side = sidecar_path(path)
+    try:
+        d = json.loads(side.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputFileError(f"mesh sidecar '{side}' not found; re-create the mesh with 'fem-app mesh'") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise InputFileError(f"mesh sidecar '{side}' is not valid JSON ({e}); re-create the mesh") from None
+    if not isinstance(d, dict) or d.get("format") != FORMAT:
+        raise InputFileError(f"'{side}' is not a fem_app mesh sidecar (expected format '{FORMAT}')")
+    return d
+
+
+def _read_msh_arrays(path: Path):
+    """Nodes, cells and tagged facets of a fem_app .msh file, read with gmsh (call on one rank)."""
+    with gmsh_session() as gmsh:
+        gmsh.model.add("fem_app_load")
+        try:
+            try:
+                gmsh.merge(str(path))
+            except Exception as e:
+                raise InputFileError(f"cannot read mesh file '{path}' with gmsh ({e})") from None
+            tags, coords, _ = gmsh.model.mesh.getNodes()
+            if len(tags) == 0:
+                raise InputFileError(f"mesh file '{path}' holds no nodes")
+            lookup = np.full(int(tags.max()) + 1, -1, np.int64)
+            lookup[tags] = np.arange(len(tags))
+            x = coords.reshape(-1, 3)
+            blocks: dict[int, list] = {2: [], 3: []}
+            for dim, ptag in gmsh.model.getPhysicalGroups():
+                if dim not in blocks:
+                    continue
+                for ent in gmsh.model.getEntitiesForPhysicalGroup(dim, ptag):
+                    types, _, nodes = gmsh.model.mesh.getElements(dim, ent)
+                    for et, nd in zip(types, nodes):
+                        nn = {4: 4, 2: 3}.get(int(et))
+                        if nn is None:
+                            raise InputFileError(f"mesh file '{path}' has elements of gmsh type {et}; "
+                                                 "only linear tetrahedra and triangles are supported")
+                        conn = lookup[np.asarray(nd, np.int64)].reshape(-1, nn)
+                        blocks[dim].append((conn, np.full(len(conn), ptag, np.int32)))
+            if not blocks[3]:
+                raise InputFileError(f"mesh file '{path}' has no physical volume groups")
+            cells = np.vstack([b[0] for b in blocks[3]])
+            ctags = np.concatenate([b[1] for b in blocks[3]])
+            facets = np.vstack([b[0] for b in blocks[2]]) if blocks[2] else np.zeros((0, 3), np.int64)
+            ftags = np.concatenate([b[1] for b in blocks[2]]) if blocks[2] else np.zeros(0, np.int32)
+        finally:
+            gmsh.model.remove()
+    cells = cells[:, _dolfinx.gmsh_node_permutation("tetrahedron", 4)]
+    facets = facets[:, _dolfinx.gmsh_node_permutation("triangle", 3)]
+    return x, cells, ctags, facets, ftags
+
+
+def _load_msh(path: Path, comm, shell_offset):
+    if comm.rank == 0:
+        try:
+            x, cells, ctags, facets, ftags = _read_msh_arrays(path)
+            err = None
+        except InputFileError as e:
+            err = str(e)
+    else:
+        err = None
+    err = comm.bcast(err, root=0)
+    if err is not None:
+        raise InputFileError(err)
+    if comm.rank == 0:
+        interface = ftags > shell_offset if shell_offset is not None else np.zeros(len(ftags), bool)
+        ents = [(3, cells, ctags), (2, facets[~interface], ftags[~interface]),
+                (2, facets[interface], ftags[interface])]
+    else:
+        cells, x = np.zeros((0, 4), np.int64), np.zeros((0, 3))
+        ents = [(3, cells, np.zeros(0, np.int32))] + [(2, np.zeros((0, 3), np.int64), np.zeros(0, np.int32))] * 2
+    msh = _dolfinx.create_tet_mesh(comm, cells, x)
+    ct, ft, it = (_dolfinx.meshtags_from_input_entities(msh, d, e, v) for d, e, v in ents)
+    return msh, ct, ft, (it if shell_offset is not None else None)
+
+
+def load_mesh(path: str | os.PathLike, comm=None) -> LoadedMesh:
+    """Load ``NAME.msh`` (or ``NAME.xdmf``) and its sidecar ``NAME.json`` into DOLFINx, serial or MPI.
+
+    Collective on ``comm`` (default ``MPI.COMM_WORLD``). The partitioner may split a
+    particle across ranks; MeshTags include ghost entities, count owned ones with
+    :meth:`LoadedMesh.owned_cells_per_tag`.
+    """
+    if comm is None:
+        from mpi4py import MPI
+
+        comm = MPI.COMM_WORLD
+    path = Path(path)
+    if not path.is_file():
+        raise InputFileError(f"mesh file '{path}' not found; create it with 'fem-app mesh PACKING.csv -o {path}'")
+    meta = read_sidecar(path)
+    off = meta.get("shell_offset")
+    if path.suffix == ".xdmf":
+        names = ["cell_tags", "facet_tags"] + (["interface_tags"] if off is not None else [])
+        msh, tags = _dolfinx.read_xdmf_mesh(comm, path, names)
+        ct, ft = tags[0], tags[1]
+        it = tags[2] if off is not None else None
+    elif path.suffix == ".msh":
+        msh, ct, ft, it = _load_msh(path, comm, off)
+    else:
+        raise InputFileError(f"mesh file '{path}' must end in .msh or .xdmf")
+    for t, name in zip((ct, ft, it), ("cell_tags", "facet_tags", "interface_tags")):
+        if t is not None:
+            t.name = name
+    return LoadedMesh(mesh=msh, cell_tags=ct, facet_tags=ft, interface_tags=it,
+                      box=np.asarray(meta["box"], float), particle_ids=np.asarray(meta["particle_ids"], np.int64),
+                      shell_offset=off, path=path, packing=meta.get("packing"), metadata=meta)
