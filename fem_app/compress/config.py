@@ -29,6 +29,7 @@ class CompressConfig:
     # contact with the rigid walls and plate (Nitsche, Coulomb)
     friction: float = 0.0
     side_wall_friction: float | None = None
+    plate_friction: float | None = None
     nitsche_gamma0: float = 50.0
     nitsche_theta: int = 0
     contact_quadrature_degree: int = 4
@@ -69,8 +70,9 @@ class CompressConfig:
         if self.final_volume_fraction is not None:
             require(0 < self.final_volume_fraction < 1, f"{s}.final_volume_fraction", "must lie in (0, 1)")
         require(self.friction >= 0, f"{s}.friction", "must be >= 0 (0 = frictionless)")
-        if self.side_wall_friction is not None:
-            require(self.side_wall_friction >= 0, f"{s}.side_wall_friction", "must be >= 0")
+        for key in ("side_wall_friction", "plate_friction"):
+            val = getattr(self, key)
+            require(val is None or val >= 0, f"{s}.{key}", "must be >= 0")
         require(self.nitsche_gamma0 > 0, f"{s}.nitsche_gamma0", "must be > 0")
         require(self.nitsche_theta in (-1, 0, 1), f"{s}.nitsche_theta", "must be -1, 0 or 1")
         require(self.contact_quadrature_degree >= 1, f"{s}.contact_quadrature_degree", "must be >= 1")

@@ -48,14 +48,17 @@ HISTORY_COLUMNS = (
 )
 
 
-def step_record(problem, step: int, t: float, iterations: int, step_size: float, reg_work=0.0, reg_force=(0, 0, 0)) -> dict:
+def step_record(
+    problem, step: int, t: float, iterations: int, step_size: float, forces=None, reg_work=0.0, reg_force=(0, 0, 0)
+) -> dict:
     """The history row of the current (converged) state (forces from the contact tractions).
 
-    ``reg_work`` and ``reg_force`` are the regularisation work and force of the step just
-    taken (they vanish once u_prev is updated, so the stepper measures them).
+    ``forces``, ``reg_work`` and ``reg_force`` are the plane forces and the regularisation
+    work and force of the step just taken; the stepper measures them before u_prev is
+    updated, since friction and regularisation depend on the step increment.
     """
     Lx, Ly, Lz = problem.box
-    forces = problem.plane_forces()
+    forces = problem.plane_forces() if forces is None else forces
     height = Lz + t * problem.plate_motion[2]
     energy = problem.assemble_scalar(problem.strain_energy_form)
     work = reg_work

@@ -132,7 +132,7 @@ class CompressionProblem:
         self.travel = float(travel)
         self.plate_motion = np.array([cfg.plate_shear[0], cfg.plate_shear[1], -travel], float)
         c = self.cfg
-        fr = {"bottom": c.friction, "plate": c.friction}
+        fr = {"bottom": c.friction, "plate": c.friction if c.plate_friction is None else c.plate_friction}
         fr.update({w: c.wall_friction for w in ("x0", "x1", "y0", "y1")})
         self.frictions = fr
         self.planes = container_planes(self.mesh, self.box, fr)

@@ -67,8 +67,14 @@ def run_compression(
             taken += 1
             rate = (time.perf_counter() - t_loop) / max(state.t - t_at_start, 1e-12)
             row = step_record(
-                problem, state.step, state.t, res.iterations, res.step_size,
-                res.regularisation_work, res.regularisation_force,
+                problem,
+                state.step,
+                state.t,
+                res.iterations,
+                res.step_size,
+                res.forces,
+                res.regularisation_work,
+                res.regularisation_force,
             )
             out.log(f"step {state.step} Newton residuals {' '.join(f'{r:.3e}' for r in res.residuals)}")
             out.add_step(row, fields=state.step % cfg.fields_every == 0 or state.t >= 1.0, eta=rate * (1.0 - state.t))

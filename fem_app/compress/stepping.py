@@ -37,6 +37,7 @@ class StepResult:
     cuts: int
     regularisation_work: float  # int c |u - u_prev|^2 dX of the step
     regularisation_force: list  # int c (u - u_prev) dX of the step (enters the force balance)
+    forces: dict  # problem.plane_forces() of the converged state (friction needs u_prev of the step)
 
 
 def advance(problem, solver, state: StepState, log=print) -> StepResult:
@@ -67,8 +68,9 @@ def advance(problem, solver, state: StepState, log=print) -> StepResult:
     taken = t_new - state.t
     work = problem.assemble_scalar(problem.reg_work_form)
     reg_force = [problem.assemble_scalar(f) for f in problem.reg_force_form]
+    forces = problem.plane_forces()
     problem.u_prev.x.array[:] = problem.u.x.array
     grow = cfg.grow_factor if (its <= cfg.easy_iterations and cuts == 0) else 1.0
     new_dt = min(max(taken, dt) * grow, cfg.max_step)
     new_state = StepState(step=state.step + 1, t=t_new, dt=new_dt)
-    return StepResult(new_state, its, [float(r) for r in hist], taken, cuts, work, reg_force)
+    return StepResult(new_state, its, [float(r) for r in hist], taken, cuts, work, reg_force, forces)

@@ -1,0 +1,171 @@
+"""Contact search on the current (deformed) surfaces: broad phase, mid phase, narrow phase.
+
+1. Broad phase (bodies): per-body axis-aligned boxes of the current facets, inflated by
+   the margin delta; candidate body pairs from a cKDTree on box centres
+   (``query_pairs`` with r = 2 r_max + delta, r_max the largest box half-diagonal),
+   then the exact box-overlap test. A body is never paired with itself.
+2. Mid phase (facets): one cKDTree over facet centroids, one over quadrature points;
+   ``sparse_distance_matrix`` with radius delta + rho_max (rho_max the largest
+   centroid-to-vertex distance) gives (point, facet) candidates; same-body facets and
+   facets of body pairs rejected by the broad phase are dropped.
+3. Narrow phase (numba): the closest point y on each candidate P1 triangle (Ericson,
+   Real-Time Collision Detection, 2005, sec. 5.1.5: Voronoi regions of vertices, edges
+   and face), with barycentrics (the P1 basis values at Y). Filters: |y - x| < delta;
+   opposing normals n_x . n_y < 0; for |y - x| > 1e-8 h the direction test
+   |(y - x) . n_y| >= cos_min |y - x| (rejects oblique edge/vertex hits). The closest
+   valid facet wins (ties: the better aligned normal).
+
+The contact normal of a point is n = s (y - x)/|y - x| (the signed-distance direction,
+continuous across edges), s = +1 when x is outside the opposite body ((x - y) . n_y > 0)
+and -1 when it penetrates; for |y - x| <= 1e-8 h it is -n_y. The gap is g = (y - x) . n,
+the signed distance (> 0 apart).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+@numba.njit(cache=True)
+def closest_point_triangle(p, a, b, c):
+    """Closest point of triangle (a, b, c) to p and its barycentrics (l_a, l_b, l_c) (Ericson 5.1.5)."""
+    ab = b - a
+    ac = c - a
+    ap = p - a
+    d1 = ab @ ap
+    d2 = ac @ ap
+    if d1 <= 0.0 and d2 <= 0.0:
+        return a.copy(), 1.0, 0.0, 0.0
+    bp = p - b
+    d3 = ab @ bp
+    d4 = ac @ bp
+    if d3 >= 0.0 and d4 <= d3:
+        return b.copy(), 0.0, 1.0, 0.0
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        v = d1 / (d1 - d3)
+        return a + v * ab, 1.0 - v, v, 0.0
+    cp = p - c
+    d5 = ab @ cp
+    d6 = ac @ cp
+    if d6 >= 0.0 and d5 <= d6:
+        return c.copy(), 0.0, 0.0, 1.0
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        w = d2 / (d2 - d6)
+        return a + w * ac, 1.0 - w, 0.0, w
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        return b + w * (c - b), 0.0, 1.0 - w, w
+    denom = 1.0 / (va + vb + vc)
+    v = vb * denom
+    w = vc * denom
+    return a + ab * v + ac * w, 1.0 - v - w, v, w
+
+
+@numba.njit(cache=True)
+def _narrow(qp_x, qp_n, qp_delta, qp_h, cand_q, cand_f, tri, tri_n, cos_min, best_f, best_bary, best_n, best_g):
+    """Closest valid candidate facet per quadrature point (module docstring, step 3)."""
+    nq = qp_x.shape[0]
+    best_d = np.full(nq, np.inf)
+    best_al = np.zeros(nq)
+    for k in range(len(cand_q)):
+        q = cand_q[k]
+        f = cand_f[k]
+        ny = tri_n[f]
+        if qp_n[q] @ ny >= 0.0:
+            continue
+        x = qp_x[q]
+        y, la, lb, lc = closest_point_triangle(x, tri[f, 0], tri[f, 1], tri[f, 2])
+        d = y - x
+        dist = np.sqrt(d @ d)
+        if dist >= qp_delta[q]:
+            continue
+        tiny = dist <= 1e-8 * qp_h[q]
+        al = 1.0 if tiny else abs(d @ ny) / dist
+        if al < cos_min:
+            continue
+        better = dist < best_d[q] - 1e-12 * qp_h[q] or (abs(dist - best_d[q]) <= 1e-12 * qp_h[q] and al > best_al[q])
+        if not better:
+            continue
+        best_d[q] = dist
+        best_al[q] = al
+        best_f[q] = f
+        best_bary[q, 0] = la
+        best_bary[q, 1] = lb
+        best_bary[q, 2] = lc
+        if tiny:
+            best_n[q] = -ny
+            best_g[q] = 0.0
+        else:
+            s = 1.0 if (-d) @ ny > 0.0 else -1.0
+            best_n[q] = s * d / dist
+            best_g[q] = s * dist
+
+
+def body_boxes(tri: np.ndarray, body: np.ndarray):
+    """(ids, lo, hi): axis-aligned box of the facets of each body (``tri`` (nf,3,3))."""
+    order = np.argsort(body, kind="stable")
+    b = body[order]
+    ids, start = np.unique(b, return_index=True)
+    tlo = tri[order].min(axis=1)
+    thi = tri[order].max(axis=1)
+    return ids, np.minimum.reduceat(tlo, start, axis=0), np.maximum.reduceat(thi, start, axis=0)
+
+
+def candidate_body_pairs(ids, lo, hi, delta: float) -> np.ndarray:
+    """(np, 2) sorted pairs of distinct body ids whose boxes inflated by delta/2 overlap (step 1)."""
+    if len(ids) < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    lo = lo - 0.5 * delta
+    hi = hi + 0.5 * delta
+    centre = 0.5 * (lo + hi)
+    rmax = 0.5 * np.linalg.norm(hi - lo, axis=1).max()
+    pairs = cKDTree(centre).query_pairs(2.0 * rmax + 1e-12, output_type="ndarray")
+    if len(pairs) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    i, j = pairs[:, 0], pairs[:, 1]
+    ok = np.all((lo[i] <= hi[j]) & (lo[j] <= hi[i]), axis=1)
+    out = np.sort(np.column_stack([ids[i[ok]], ids[j[ok]]]), axis=1)
+    return out.astype(np.int64)
+
+
+def find_projections(qp_x, qp_n, qp_body, qp_delta, qp_h, tri, tri_n, tri_body, cos_min: float = 0.7):
+    """Closest valid opposite facet of every quadrature point (module docstring).
+
+    Returns (facet (nq,) index into ``tri`` or -1, barycentrics (nq,3), normal n (nq,3), gap g (nq,)).
+    """
+    nq = len(qp_x)
+    best_f = np.full(nq, -1, dtype=np.int64)
+    best_bary = np.zeros((nq, 3))
+    best_n = np.zeros((nq, 3))
+    best_g = np.zeros(nq)
+    if nq == 0 or len(tri) == 0:
+        return best_f, best_bary, best_n, best_g
+    dmax = float(qp_delta.max())
+    ids, lo, hi = body_boxes(tri, tri_body)
+    bpairs = candidate_body_pairs(ids, lo, hi, dmax)
+    if len(bpairs) == 0:
+        return best_f, best_bary, best_n, best_g
+    cen = tri.mean(axis=1)
+    rho = np.linalg.norm(tri - cen[:, None, :], axis=2).max()
+    sdm = cKDTree(qp_x).sparse_distance_matrix(cKDTree(cen), dmax + rho, output_type="ndarray")
+    cq = sdm["i"].astype(np.int64)
+    cf = sdm["j"].astype(np.int64)
+    ba, bb = qp_body[cq], tri_body[cf]
+    keep = ba != bb
+    cq, cf, ba, bb = cq[keep], cf[keep], ba[keep], bb[keep]
+    base = int(max(ids.max(), 0)) + 1
+    allowed = bpairs[:, 0] * base + bpairs[:, 1]
+    key = np.minimum(ba, bb) * base + np.maximum(ba, bb)
+    keep = np.isin(key, allowed)
+    cq, cf = cq[keep], cf[keep]
+    _narrow(
+        np.ascontiguousarray(qp_x), np.ascontiguousarray(qp_n), np.ascontiguousarray(qp_delta, dtype=float),
+        np.ascontiguousarray(qp_h, dtype=float), cq, cf, np.ascontiguousarray(tri), np.ascontiguousarray(tri_n),
+        float(cos_min), best_f, best_bary, best_n, best_g,
+    )
+    return best_f, best_bary, best_n, best_g
