@@ -10,8 +10,8 @@ from fem_app.pack.geometry import (
     random_quaternions,
     shape_matrices,
 )
-from fem_app.pack.overlap import pw_contact
-from fem_app.pack.relax import collision_impulse, mass_properties, relax
+from fem_app.pack.overlap import overlapping_pairs, pw_contact
+from fem_app.pack.relax import _resolve, collision_impulse, mass_properties, relax
 
 from test_overlap import random_ellipsoids, surface_points, wwk_separated
 
@@ -213,3 +213,34 @@ def test_impossible_packing_does_not_converge():
     assert res.overlap_count_history[-1] > 0 and res.max_overlap_history[-1] > 0
     res = relax(centres, q, axes, axes, box, rng, time_limit=0.2)
     assert not res.converged and res.seconds < 2.0
+
+
+def test_contact_sweep_conserves_momenta_of_particle_pairs():
+    """The impulse sweep used by relax (elastic + repulsive, eqs. 9-14) conserves total linear
+    momentum and angular momentum about any fixed point when no wall is involved."""
+    centres, q, axes, box, rng = random_bed(60, 0.5, seed=10)
+    m, I = mass_properties(axes, q)
+    inv_I = np.linalg.inv(I)
+    Q = shape_matrices(axes, quat_to_matrix(q))
+    pairs, contact = overlapping_pairs(centres, Q, axes[:, 0], 1.0)
+    assert len(pairs) > 20
+    v, w = rng.normal(size=(2, 60, 3))
+    v0, w0 = v.copy(), w.copy()
+    order = rng.permutation(len(pairs)).astype(np.int64)
+    vrep = np.maximum(contact.depth, 0.0) * 0.5
+    _resolve(order, pairs[:, 0].copy(), pairs[:, 1].copy(), np.ascontiguousarray(contact.point),
+                np.ascontiguousarray(contact.normal), vrep, centres, v, w, 1.0 / m, inv_I)
+    assert not np.allclose(v, v0)
+    assert np.allclose((m[:, None] * v).sum(0), (m[:, None] * v0).sum(0), atol=1e-12 * m.max())
+    origin = np.array([0.3, -1.0, 2.0])
+
+    def L(v, w):
+        return (m[:, None] * np.cross(centres - origin, v) + np.einsum("nij,nj->ni", I, w)).sum(0)
+
+    assert np.allclose(L(v, w), L(v0, w0), atol=1e-12 * np.abs(L(v0, w0)).max())
+    # every overlapping contact now separates at no less than its repulsion speed (last contact exactly)
+    k = order[-1]
+    i, j = pairs[k]
+    x = contact.point[k]
+    u = v[j] + np.cross(w[j], x - centres[j]) - v[i] - np.cross(w[i], x - centres[i])
+    assert u @ contact.normal[k] >= vrep[k] - 1e-12
