@@ -1,0 +1,10 @@
+"""The mesh stage: a tagged multi-body tetrahedral mesh from a packing (issue 3).
+
+Modules: :mod:`config` (the ``[mesh]`` table), :mod:`validate` (refuse overlapping
+or outside particles), :mod:`reference` (gmsh mesh of one particle in its body
+frame), :mod:`replicate` (shape classes, affine maps, assembly, tag scheme),
+:mod:`contacts` (contact points for graded meshes), :mod:`quality` (dihedral
+angles, volumes, bodies, exterior facets), :mod:`io` (``.msh``, ``.json``
+sidecar, XDMF, :func:`~fem_app.mesh.io.load_mesh`), :mod:`pipeline` (the whole
+stage), :mod:`lattice` (a simple valid packing for tests and benchmarks).
+"""

@@ -11,9 +11,10 @@ deterministic Delaunay (shared notes, sec. 1), and the result is deterministic.
 
 Shape classes. A particle's shape is its semi-axes divided by its smallest core
 semi-axis ``c``: ``(a/c, b/c, 1)`` (plus ``(a+t, b+t, c+t)/c`` for a shell).
-Shapes are binned on a grid of width ``log(1 + shape_tolerance)`` in log space;
-each bin is meshed once with the bin members' geometric-mean shape, in units of
-``c`` (so element size ``h`` is relative to ``c``).
+Particles whose log-shapes lie within ``log(1 + shape_tolerance)`` of a class
+leader (leader clustering, :func:`shape_classes`) share one reference, meshed with
+the members' geometric-mean shape in units of ``c`` (so element size ``h`` is
+relative to ``c``).
 
 Map of reference node ``X`` (body frame, units of c) to particle ``i``::
 
@@ -91,17 +92,31 @@ def shell_offset_for(count: int) -> int:
 def shape_classes(core_axes: np.ndarray, outer_axes: np.ndarray | None, tolerance: float):
     """Group particles by shape (semi-axes over the core's smallest one).
 
-    Returns ``labels`` (N,) and the representative shapes ``(core (K, 3), outer (K, 3) or None)``,
-    the geometric mean of each class's members (see the module docstring).
+    Leader clustering in log space, deterministic: particles are visited in
+    lexicographic order of their log-shape; one joins the first class whose leader
+    is within ``log(1 + tolerance)`` in every component, else it leads a new class.
+    Returns ``labels`` (N,) and the representative shapes ``(core (K, 3), outer (K, 3)
+    or None)``, the geometric mean of each class's members.
     """
     c = core_axes[:, 2:3]
     feats = np.log(core_axes / c)
     if outer_axes is not None:
         feats = np.hstack([feats, np.log(outer_axes / c)])
-    key = np.round(feats, 9) if tolerance == 0 else np.floor(feats / np.log1p(tolerance))
-    _, labels = np.unique(key, axis=0, return_inverse=True)
-    labels = labels.reshape(-1)
-    k = labels.max() + 1
+    radius = max(np.log1p(tolerance), 1e-9)
+    order = np.lexsort(feats.T[::-1])
+    labels = np.empty(len(feats), np.int64)
+    leaders: list[np.ndarray] = []
+    for i in order:
+        if leaders:
+            dist = np.max(np.abs(np.asarray(leaders) - feats[i]), axis=1)
+            k = int(np.argmax(dist <= radius)) if np.any(dist <= radius) else -1
+        else:
+            k = -1
+        if k < 0:
+            leaders.append(feats[i])
+            k = len(leaders) - 1
+        labels[i] = k
+    k = len(leaders)
     mean = np.zeros((k, feats.shape[1]))
     np.add.at(mean, labels, feats)
     mean = np.exp(mean / np.bincount(labels)[:, None])
