@@ -1,0 +1,237 @@
+"""``fem-app study``: sweeps, jamming fractions, the HTML report, the design check and calibration.
+
+Verbs (each a thin shell over :mod:`fem_app.study`):
+
+* ``sweep CONFIG.toml``: run the missing runs of the [study] sweep, then analyse them;
+* ``report RESULTS_DIR``: analyse a study results directory and write the HTML report;
+* ``jamming RUN_DIR|history.csv``: the jamming fraction of one run;
+* ``design --pressure "100 kg/cm^2" --friction 0.1 --curves RESULTS_DIR``: the section-4.2 check;
+* ``calibrate DATA.csv --curves RESULTS_DIR``: fit the friction (and modulus) to measurements.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+from pathlib import Path
+
+from ..errors import ConfigError, FemAppError
+
+CONFIG_TABLES = ("pack", "mesh", "compress", "study", "run")
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("study", help="jamming, friction sweeps, figures, report, design check, calibration",
+                       description="Turn compression results into the paper's figures and design answers.")
+    verbs = p.add_subparsers(dest="study_command", metavar="VERB")
+    p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
+
+    s = verbs.add_parser("sweep", help="run a friction x shape x seed sweep (resumable), then analyse it")
+    s.add_argument("config", type=Path, help="TOML file with the run tables and a [study] table")
+    s.add_argument("-o", "--output", type=Path, help="results directory (default: study.output of the config)")
+    s.add_argument("--dry-run", action="store_true", help="list the runs and their status, run nothing")
+    s.set_defaults(func=run_sweep)
+
+    r = verbs.add_parser("report", help="analyse a study results directory and write an HTML report")
+    r.add_argument("results", type=Path, help="study results directory (with index.csv)")
+    r.add_argument("--config", type=Path, help="TOML file whose [study] table sets the analysis "
+                   "(default: the study.json the sweep saved)")
+    r.add_argument("-o", "--output", type=Path, help="report directory (default: RESULTS/report)")
+    r.set_defaults(func=run_report)
+
+    j = verbs.add_parser("jamming", help="the jamming fraction of one compression run")
+    j.add_argument("run", type=Path, help="compress result directory or its history.csv")
+    j.add_argument("--box", type=float, nargs=3, metavar=("LX", "LY", "LZ"), help="container sides (default: summary.json)")
+    j.add_argument("--youngs-modulus", type=float, metavar="E", help="particle modulus (default: summary.json)")
+    j.add_argument("--config", type=Path, help="TOML file whose [study.jamming] table sets the criterion")
+    j.set_defaults(func=run_jamming_cmd)
+
+    d = verbs.add_parser("design", help="battery design check: does a pressing pressure damage the particles?")
+    d.add_argument("--pressure", required=True, help="applied pressure with unit, e.g. '100 kg/cm^2', '9.8 MPa'")
+    d.add_argument("--modulus", default="4.8 GPa", help="particle modulus E with unit [default: 4.8 GPa]")
+    d.add_argument("--ultimate", default="131 MPa", help="ultimate stress with unit [default: 131 MPa]")
+    d.add_argument("--friction", type=float, required=True, help="friction coefficient f")
+    d.add_argument("--shape", default="ellipsoid", choices=("ellipsoid", "sphere"), help="[default: ellipsoid]")
+    d.add_argument("--curves", type=Path, required=True, help="curves.csv or a study results directory")
+    d.add_argument("--measured-volume-fraction", type=float, metavar="VF",
+                   help="also name the friction that reproduces this measured volume fraction at the pressure")
+    d.set_defaults(func=run_design)
+
+    c = verbs.add_parser("calibrate", help="fit the friction (and modulus) to measured pressure-density points")
+    c.add_argument("data", type=Path, help="CSV with columns pressure, volume_fraction [, volume_fraction_sd]")
+    c.add_argument("--curves", type=Path, required=True, help="curves.csv or a study results directory")
+    c.add_argument("--modulus", default="4.8 GPa", help="particle modulus E (initial guess with --fit-modulus)")
+    c.add_argument("--fit-modulus", action="store_true", help="also fit an effective modulus")
+    c.add_argument("--modulus-factor", type=float, default=5.0, help="search E within E/x .. E*x [default: 5]")
+    c.add_argument("--pressure-unit", help="unit of bare numbers in the pressure column (e.g. kg/cm^2)")
+    c.add_argument("--shape", default="ellipsoid", choices=("ellipsoid", "sphere"), help="[default: ellipsoid]")
+    c.set_defaults(func=run_calibrate)
+
+
+def _study_config(path: Path | None):
+    from ..config import from_mapping, load_toml, section
+    from ..study.config import StudyConfig
+
+    if path is None:
+        return StudyConfig(), {}
+    data = load_toml(path)
+    section(data, "study", CONFIG_TABLES)
+    return from_mapping(StudyConfig, data.get("study", {}), "study"), data
+
+
+def _comm():
+    try:
+        from mpi4py import MPI
+    except ImportError:
+        return None
+    return MPI.COMM_WORLD if MPI.COMM_WORLD.size > 1 else None
+
+
+def _runner(spec: str):
+    module, _, name = spec.partition(":")
+    try:
+        fn = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as e:
+        raise ConfigError(f"study.runner '{spec}' is not available ({e}); set [study] runner = 'module:function' "
+                          "to the pipeline's run(config, directory, resume)") from None
+    if not callable(fn):
+        raise ConfigError(f"study.runner '{spec}' is not a function")
+    return fn
+
+
+def run_sweep(args: argparse.Namespace) -> int:
+    from ..config import to_mapping
+    from ..fileio import write_text_atomic
+    from ..study.sweep import analyse, plan, read_index, run_status, run_sweep as sweep
+
+    cfg, data = _study_config(args.config)
+    results = args.output or (args.config.parent / cfg.output)
+    comm = _comm()
+    rank0 = comm is None or comm.rank == 0
+    if args.dry_run:
+        index = read_index(results)
+        for s in plan(cfg):
+            state = run_status(results / "runs" / s.name)
+            if state == "missing" and index.get(s.name, {}).get("status") == "failed":
+                state = "failed"
+            print(f"{s.name}: {state}")
+        return 0
+    runner = _runner(cfg.runner)
+    if rank0:
+        results.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(results / "study.json", json.dumps(to_mapping(cfg), indent=2) + "\n")
+    index = sweep(data, cfg, results, runner, comm=comm)
+    if rank0:
+        a = analyse(results, cfg)
+        failed = [n for n, r in index.items() if r.get("status") == "failed"]
+        print(f"sweep: {len(a.runs)} runs analysed, {len(failed)} failed -> {results}/settings.csv, runs.csv, curves.csv")
+        for s in a.settings:
+            print(f"  {s['shape']:9s} f = {s['friction']:<5g} jamming {s['jamming_mean']:.4f} "
+                  f"(sd {s['jamming_sd']:.2g} over {s['jammed_runs']} of {s['runs']} runs)")
+    return 0
+
+
+def _saved_config(results: Path):
+    from ..config import from_mapping
+    from ..errors import InputFileError
+    from ..study.config import StudyConfig
+
+    path = results / "study.json"
+    if not path.exists():
+        return StudyConfig()
+    try:
+        return from_mapping(StudyConfig, json.loads(path.read_text(encoding="utf-8")), "study")
+    except json.JSONDecodeError as e:
+        raise InputFileError(f"'{path}' is not valid JSON ({e.msg}); remove it or give --config") from None
+
+
+def run_report(args: argparse.Namespace) -> int:
+    from ..errors import InputFileError
+    from ..study.report import write_report
+
+    if not args.results.is_dir():
+        raise InputFileError(f"results directory '{args.results}' not found")
+    cfg = _study_config(args.config)[0] if args.config else _saved_config(args.results)
+    rep = write_report(args.results, cfg, args.output)
+    print(f"report: {rep.path} ({len(rep.files) - 1} figures)")
+    return 0
+
+
+def run_jamming_cmd(args: argparse.Namespace) -> int:
+    from ..study.history import read_run
+    from ..study.jamming import run_jamming
+
+    cfg = _study_config(args.config)[0]
+    run = read_run(args.run, box=args.box, youngs_modulus=args.youngs_modulus)
+    res = run_jamming(run, cfg.jamming)
+    print(res.describe())
+    return 0
+
+
+def _pressure(text: str, what: str) -> tuple[float, str | None]:
+    from ..study.units import parse_pressure, split_unit
+
+    return parse_pressure(text, what=what), split_unit(text)
+
+
+def run_design(args: argparse.Namespace) -> int:
+    from ..study.calibrate import Observation, calibrate
+    from ..study.curves import read_curves
+    from ..study.design import design_check
+
+    p, unit = _pressure(args.pressure, "pressure")
+    E, _ = _pressure(args.modulus, "modulus")
+    su, _ = _pressure(args.ultimate, "ultimate stress")
+    if args.friction < 0:
+        raise ConfigError("--friction must be >= 0")
+    curves = read_curves(args.curves)
+    r = design_check(curves, p, E, su, args.friction, args.shape, unit)
+    for i, line in enumerate(r.reasoning, 1):
+        print(f"{i}. {line}")
+    if args.measured_volume_fraction is not None:
+        vf = args.measured_volume_fraction
+        if not 0 < vf < 1:
+            raise ConfigError("--measured-volume-fraction must lie in (0, 1)")
+        cal = calibrate(curves, [Observation(p, vf, None, args.pressure)], E, args.shape)
+        print(f"{len(r.reasoning) + 1}. measured volume fraction {vf:.4f} at this pressure: the friction that "
+              f"reproduces it is f = {cal.friction:.3g} (predicted {cal.predicted[0]:.4f})")
+    print("DAMAGE: max von Mises exceeds the ultimate stress" if r.damaged else
+          "OK: max von Mises stays below the ultimate stress")
+    return 0
+
+
+def run_calibrate(args: argparse.Namespace) -> int:
+    from ..study.calibrate import calibrate, read_observations
+    from ..study.curves import read_curves
+    from ..study.units import unit_factor
+
+    if args.pressure_unit:
+        unit_factor(args.pressure_unit)
+    if not args.modulus_factor > 1:
+        raise ConfigError("--modulus-factor must be > 1")
+    E, _ = _pressure(args.modulus, "modulus")
+    obs = read_observations(args.data, args.pressure_unit)
+    curves = read_curves(args.curves)
+    res = calibrate(curves, obs, E, args.shape, fit_modulus=args.fit_modulus, modulus_factor=args.modulus_factor)
+    for line in res.lines(obs):
+        print(line)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``fem-app study ...`` on its own (until 'study' is in fem_app.cli.main.SUBCOMMANDS)."""
+    parser = argparse.ArgumentParser(prog="fem-app")
+    sub = parser.add_subparsers(dest="command")
+    add_parser(sub)
+    args = parser.parse_args(["study", *(sys.argv[1:] if argv is None else argv)])
+    try:
+        return int(args.func(args) or 0)
+    except FemAppError as e:
+        print(f"fem-app: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,53 @@
+"""The ``[study]`` table of a configuration file: :class:`StudyConfig` (and ``[study.jamming]``).
+
+A sweep configuration is an ordinary run configuration (``[pack]``, ``[mesh]``,
+``[compress]``, ``[run]`` tables for the pipeline) plus a ``[study]`` table saying which
+settings to run::
+
+    [study]
+    frictions = [0.0, 0.1, 0.3, 0.5, 1.0, 10.0]
+    shapes = ["ellipsoid", "sphere"]
+    seeds = [1, 2, 3]
+    output = "study"                       # results directory (relative to the config file)
+    von_mises_at = [0.60, 0.65, 0.70]      # volume fractions at which max von Mises / E is tabulated
+    [study.jamming]
+    threshold = 5.0                        # see fem_app.study.jamming
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from ..config import require
+from .jamming import JammingCriterion
+
+SHAPES = ("ellipsoid", "sphere")
+
+
+@dataclasses.dataclass(frozen=True)
+class StudyConfig:
+    frictions: tuple[float, ...] = (0.0, 0.1, 0.3, 0.5, 1.0, 10.0)
+    shapes: tuple[str, ...] = ("ellipsoid", "sphere")
+    seeds: tuple[int, ...] = (1, 2, 3)
+    output: str = "study"
+    von_mises_at: tuple[float, ...] = (0.60, 0.65, 0.70)
+    curve_step: float = 0.0025
+    runner: str = "fem_app.pipeline:run"
+    retry_failed: bool = False
+    jamming: JammingCriterion = dataclasses.field(default_factory=JammingCriterion)
+
+    def validate(self) -> None:
+        s = "study"
+        require(len(self.frictions) >= 1, f"{s}.frictions", "give at least one friction coefficient")
+        require(all(f >= 0 for f in self.frictions), f"{s}.frictions", "friction coefficients must be >= 0")
+        require(len(set(self.frictions)) == len(self.frictions), f"{s}.frictions", "values must be distinct")
+        require(len(self.shapes) >= 1 and all(x in SHAPES for x in self.shapes), f"{s}.shapes",
+                f"each shape must be one of {', '.join(SHAPES)}")
+        require(len(set(self.shapes)) == len(self.shapes), f"{s}.shapes", "values must be distinct")
+        require(len(self.seeds) >= 1 and len(set(self.seeds)) == len(self.seeds), f"{s}.seeds",
+                "give at least one seed, all distinct")
+        require(all(0 < v < 1 for v in self.von_mises_at), f"{s}.von_mises_at", "volume fractions must lie in (0, 1)")
+        require(0 < self.curve_step < 0.1, f"{s}.curve_step", "must lie in (0, 0.1)")
+        require(":" in self.runner, f"{s}.runner", "must be 'module:function'")
+        require(bool(self.output.strip()), f"{s}.output", "must be a directory name")
+        self.jamming.validate()

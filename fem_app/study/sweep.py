@@ -1,0 +1,244 @@
+"""Resumable sweeps over frictions x shapes x seeds, and their analysis.
+
+Layout of a study results directory::
+
+    index.csv      one row per run: name, shape, friction, seed, status, directory, message, wall_time_s
+    runs/<name>/   the run's own outputs (history.csv, summary.json, fields.xdmf, ...)
+    runs.csv       per run: jamming fraction, its uncertainty, coordination onset, max von Mises / E at chosen vfs
+    settings.csv   per (shape, friction): jamming mean, spread (sample sd over seeds), min, max, the paper's value,
+                   mean max von Mises / E at the chosen volume fractions
+    curves.csv     seed-averaged curves (see fem_app.study.curves)
+
+A run is driven by ``runner(config, directory, resume)``: ``config`` is the sweep's
+configuration mapping with ``pack.shape``, ``pack.seed`` and ``compress.friction`` set for the
+run; it must write ``history.csv`` and ``summary.json`` into ``directory`` (the pipeline's
+``run``). Under MPI every rank calls the runner (it is collective); rank 0 decides which
+runs are left, and only rank 0 writes the small files. A run is done when its ``summary.json``
+says ``completed`` (or ``stopped`` at the minimum load step, when its history is kept);
+done runs are skipped, so an interrupted sweep continues where it stopped, and a run
+directory with a partial history is handed to the runner with ``resume=True``.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import dataclasses
+import io
+import math
+import time
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from ..errors import FemAppError
+from ..fileio import write_text_atomic
+from .config import StudyConfig
+from .curves import CurveSet, average_curve, write_curves
+from .history import read_run, read_summary
+from .jamming import JammingNotFound, run_jamming
+from .paper import paper_jamming
+
+INDEX_COLUMNS = ("name", "shape", "friction", "seed", "status", "directory", "message", "wall_time_s")
+DONE = ("completed", "stopped")
+
+Runner = Callable[[dict, Path, bool], Any]
+
+
+@dataclasses.dataclass(frozen=True)
+class RunSetting:
+    shape: str
+    friction: float
+    seed: int
+
+    @property
+    def name(self) -> str:
+        return f"{self.shape}-f{self.friction:g}-s{self.seed}"
+
+
+def plan(cfg: StudyConfig) -> list[RunSetting]:
+    """Every (shape, friction, seed) of the sweep, shapes outermost."""
+    return [RunSetting(s, float(f), int(seed)) for s in cfg.shapes for f in cfg.frictions for seed in cfg.seeds]
+
+
+def setting_config(base: Mapping[str, Any], setting: RunSetting) -> dict:
+    """The run configuration: ``base`` without [study], with pack.shape/seed and compress.friction set."""
+    cfg = {k: copy.deepcopy(v) for k, v in base.items() if k != "study"}
+    cfg.setdefault("pack", {})
+    cfg.setdefault("compress", {})
+    cfg["pack"]["shape"] = setting.shape
+    cfg["pack"]["seed"] = setting.seed
+    cfg["compress"]["friction"] = setting.friction
+    return cfg
+
+
+def read_index(results: Path) -> dict[str, dict]:
+    path = Path(results) / "index.csv"
+    if not path.exists():
+        return {}
+    with open(path, newline="", encoding="utf-8") as f:
+        return {r["name"]: r for r in csv.DictReader(f)}
+
+
+def write_index(results: Path, rows: Mapping[str, Mapping]) -> None:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=INDEX_COLUMNS, lineterminator="\n", extrasaction="ignore")
+    w.writeheader()
+    for r in rows.values():
+        w.writerow(r)
+    write_text_atomic(Path(results) / "index.csv", buf.getvalue())
+
+
+def run_status(directory: Path) -> str:
+    """'completed'/'stopped'/... from summary.json, 'partial' for a history without summary, else 'missing'."""
+    summary = read_summary(directory) if directory.exists() else {}
+    if summary.get("status"):
+        if summary["status"] in DONE and not (directory / "history.csv").exists():
+            return "partial"
+        return str(summary["status"])
+    return "partial" if (directory / "history.csv").exists() else "missing"
+
+
+def _bcast(comm, value):
+    return value if comm is None else comm.bcast(value, root=0)
+
+
+def run_sweep(base: Mapping[str, Any], cfg: StudyConfig, results: Path, runner: Runner, comm=None,
+              log: Callable[[str], None] = print) -> dict[str, dict]:
+    """Run the runs of the sweep that are not done yet; returns the index rows."""
+    results = Path(results)
+    rank0 = comm is None or comm.rank == 0
+    say = log if rank0 else (lambda _m: None)
+    if rank0:
+        results.mkdir(parents=True, exist_ok=True)
+    index = _bcast(comm, read_index(results) if rank0 else None)
+    todo = plan(cfg)
+    for k, setting in enumerate(todo, 1):
+        directory = results / "runs" / setting.name
+        row = dict(index.get(setting.name, {}))
+        row.update(name=setting.name, shape=setting.shape, friction=repr(setting.friction), seed=setting.seed,
+                   directory=str(Path("runs") / setting.name))
+        status = _bcast(comm, run_status(directory) if rank0 else None)
+        if status in DONE:
+            if row.get("status") != status:
+                row.update(status=status, message=row.get("message", ""))
+            index[setting.name] = row
+            say(f"[{k}/{len(todo)}] {setting.name}: {status}, skipped")
+            continue
+        if row.get("status") == "failed" and not cfg.retry_failed:
+            index[setting.name] = row
+            say(f"[{k}/{len(todo)}] {setting.name}: failed before ({row.get('message', '')}), skipped "
+                "(set study.retry_failed = true to retry)")
+            continue
+        resume = status not in ("missing",)
+        say(f"[{k}/{len(todo)}] {setting.name}: {'resuming' if resume else 'running'}")
+        t0 = time.perf_counter()
+        try:
+            runner(setting_config(base, setting), directory, resume)
+            status = _bcast(comm, run_status(directory) if rank0 else None)
+            message = "" if status in DONE else f"runner returned with run status '{status}'"
+            if status not in DONE:
+                status = "failed"
+        except FemAppError as e:
+            status = _bcast(comm, run_status(directory) if rank0 else None)
+            message = str(e).replace("\n", " ")
+            if status not in DONE:
+                status = "failed"
+        row.update(status=status, message=message, wall_time_s=f"{time.perf_counter() - t0:.1f}")
+        index[setting.name] = row
+        say(f"[{k}/{len(todo)}] {setting.name}: {status}{': ' + message if message else ''}")
+        if rank0:
+            write_index(results, index)
+    if rank0:
+        write_index(results, index)
+    return index
+
+
+def _table(rows: list[dict], columns: list[str]) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n", extrasaction="ignore")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    return buf.getvalue()
+
+
+def vm_column(vf: float) -> str:
+    return f"max_von_mises_over_E_at_{vf:g}"
+
+
+@dataclasses.dataclass
+class Analysis:
+    runs: list[dict]
+    settings: list[dict]
+    curves: CurveSet
+    histories: dict[str, Any]
+
+
+def analyse(results: Path, cfg: StudyConfig, write: bool = True) -> Analysis:
+    """Jamming and stresses of every done run; per-setting statistics; seed-averaged curves."""
+    results = Path(results)
+    index = read_index(results)
+    if not index:
+        raise FemAppError(f"'{results}' holds no index.csv; run 'fem-app study sweep' first (or give a study results directory)")
+    run_rows, histories, groups = [], {}, {}
+    for name, row in index.items():
+        if row.get("status") not in DONE:
+            continue
+        run = read_run(results / row["directory"])
+        shape, friction = row["shape"], float(row["friction"])
+        out = dict(name=name, shape=shape, friction=friction, seed=int(row["seed"]), status=row["status"])
+        try:
+            jam = run_jamming(run, cfg.jamming)
+            out.update(jamming_fraction=jam.fraction, jamming_uncertainty=jam.uncertainty,
+                       pressure_exponent=jam.exponent,
+                       coordination_onset=jam.coordination_fraction if jam.coordination_fraction is not None else "",
+                       coordination_consistent="" if jam.coordination_consistent is None else jam.coordination_consistent,
+                       note="")
+        except JammingNotFound as e:
+            out.update(jamming_fraction=math.nan, jamming_uncertainty=math.nan, pressure_exponent=math.nan,
+                       coordination_onset="", coordination_consistent="", note=str(e))
+        vf = run.history.volume_fraction
+        order = np.argsort(vf, kind="stable")
+        s = run.von_mises_over_E()[order]
+        for v in cfg.von_mises_at:
+            out[vm_column(v)] = float(np.interp(v, vf[order], s)) if vf.min() <= v <= vf.max() else math.nan
+        out["final_volume_fraction"] = float(vf.max())
+        run_rows.append(out)
+        histories[name] = run
+        groups.setdefault((shape, friction), []).append((out, run))
+    settings, curves = [], []
+    for (shape, friction), members in sorted(groups.items()):
+        jams = np.array([m[0]["jamming_fraction"] for m in members], dtype=float)
+        ok = jams[np.isfinite(jams)]
+        srow = dict(shape=shape, friction=friction, runs=len(members), jammed_runs=len(ok),
+                    jamming_mean=float(ok.mean()) if len(ok) else math.nan,
+                    jamming_sd=float(ok.std(ddof=1)) if len(ok) > 1 else math.nan,
+                    jamming_min=float(ok.min()) if len(ok) else math.nan,
+                    jamming_max=float(ok.max()) if len(ok) else math.nan,
+                    jamming_uncertainty_mean=float(np.nanmean([m[0]["jamming_uncertainty"] for m in members]))
+                    if len(ok) else math.nan)
+        paper = paper_jamming(shape, friction)
+        srow["paper_jamming"] = paper if paper is not None else ""
+        for v in cfg.von_mises_at:
+            vals = np.array([m[0][vm_column(v)] for m in members], dtype=float)
+            srow[vm_column(v)] = float(np.mean(vals)) if np.isfinite(vals).all() else math.nan
+        settings.append(srow)
+        try:
+            curves.append(average_curve(shape, friction, [
+                (r.history.volume_fraction, r.normalised_pressure(), r.von_mises_over_E()) for _, r in members
+            ], step=cfg.curve_step))
+        except FemAppError:
+            pass
+    curve_set = CurveSet(tuple(curves))
+    if write:
+        run_cols = ["name", "shape", "friction", "seed", "status", "jamming_fraction", "jamming_uncertainty",
+                    "pressure_exponent", "coordination_onset", "coordination_consistent", "final_volume_fraction"] + \
+                   [vm_column(v) for v in cfg.von_mises_at] + ["note"]
+        set_cols = ["shape", "friction", "runs", "jammed_runs", "jamming_mean", "jamming_sd", "jamming_min",
+                    "jamming_max", "jamming_uncertainty_mean", "paper_jamming"] + [vm_column(v) for v in cfg.von_mises_at]
+        write_text_atomic(results / "runs.csv", _table(run_rows, run_cols))
+        write_text_atomic(results / "settings.csv", _table(settings, set_cols))
+        write_curves(curve_set, results / "curves.csv")
+    return Analysis(run_rows, settings, curve_set, histories)
