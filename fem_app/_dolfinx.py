@@ -143,3 +143,32 @@ def read_xdmf_mesh(comm, path, tag_names):
         msh.topology.create_connectivity(tdim - 1, tdim)
         tags = [f.read_meshtags(msh, name=n) for n in tag_names]
     return msh, tags
+
+
+# --- particle-particle contact (compress.contact) -------------------------
+
+
+def form_sparsity_pattern(a_form):
+    """The (unassembled) DOLFINx sparsity pattern of bilinear form ``a_form``."""
+    import dolfinx.fem
+
+    return dolfinx.fem.create_sparsity_pattern(a_form)
+
+
+def index_map_with_ghosts(comm, size_local: int, ghosts, owners):
+    """An IndexMap with ``size_local`` owned indices and the given ghosts (global ids) and their owner ranks."""
+    return dolfinx.cpp.common.IndexMap(
+        comm, int(size_local), np.asarray(ghosts, dtype=np.int64), np.asarray(owners, dtype=np.int32)
+    )
+
+
+def block_sparsity_pattern(comm, index_map, bs: int):
+    """An empty square sparsity pattern on ``index_map`` with block size ``bs`` (rows and columns)."""
+    return dolfinx.cpp.la.SparsityPattern(comm, [index_map, index_map], [bs, bs])
+
+
+def petsc_matrix_from_pattern(comm, pattern):
+    """A preallocated PETSc matrix (blocked, local-to-global map set) from an assembled pattern."""
+    import dolfinx.cpp.la.petsc  # noqa: F401
+
+    return dolfinx.cpp.la.petsc.create_matrix(comm, pattern)

@@ -10,10 +10,12 @@
    facets of body pairs rejected by the broad phase are dropped.
 3. Narrow phase (numba): the closest point y on each candidate P1 triangle (Ericson,
    Real-Time Collision Detection, 2005, sec. 5.1.5: Voronoi regions of vertices, edges
-   and face), with barycentrics (the P1 basis values at Y). Filters: |y - x| < delta;
-   opposing normals n_x . n_y < 0; for |y - x| > 1e-8 h the direction test
-   |(y - x) . n_y| >= cos_min |y - x| (rejects oblique edge/vertex hits). The closest
-   valid facet wins (ties: the better aligned normal).
+   and face), with barycentrics (the P1 basis values at Y). The closest facet wins (ties
+   at an edge or vertex: the better aligned one); n_y is the pseudo-normal of the closest
+   feature (normalised sum of the normals of the candidate facets at the minimal distance,
+   after Baerentzen & Aanaes, IEEE TVCG 2005). Filters: |y - x| < delta; opposing normals
+   n_x . n_y < 0; for |y - x| > 1e-8 h the direction test |(y - x) . n_y| >= cos_min |y - x|
+   (rejects oblique edge/vertex hits).
 
 The contact normal of a point is n = s (y - x)/|y - x| (the signed-distance direction,
 continuous across edges), s = +1 when x is outside the opposite body ((x - y) . n_y > 0)
@@ -67,43 +69,66 @@ def closest_point_triangle(p, a, b, c):
 
 
 @numba.njit(cache=True)
-def _narrow(qp_x, qp_n, qp_delta, qp_h, cand_q, cand_f, tri, tri_n, cos_min, best_f, best_bary, best_n, best_g):
-    """Closest valid candidate facet per quadrature point (module docstring, step 3)."""
+def _narrow(qp_x, qp_n, qp_delta, qp_h, offsets, cand_f, tri, tri_n, cos_min, best_f, best_bary, best_n, best_g):
+    """Closest valid candidate facet per quadrature point (module docstring, step 3).
+
+    Candidates of point q are cand_f[offsets[q]:offsets[q+1]]. The inside/outside sign and
+    the filters use the pseudo-normal of the closest feature: the sum of the normals of all
+    candidate facets at the minimal distance (one facet for a face point, both facets of
+    an edge, the facets around a vertex), so a point beside an edge is not taken as inside.
+    """
     nq = qp_x.shape[0]
-    best_d = np.full(nq, np.inf)
-    best_al = np.zeros(nq)
-    for k in range(len(cand_q)):
-        q = cand_q[k]
-        f = cand_f[k]
-        ny = tri_n[f]
-        if qp_n[q] @ ny >= 0.0:
+    for q in range(nq):
+        k0, k1 = offsets[q], offsets[q + 1]
+        if k1 == k0:
             continue
         x = qp_x[q]
-        y, la, lb, lc = closest_point_triangle(x, tri[f, 0], tri[f, 1], tri[f, 2])
-        d = y - x
-        dist = np.sqrt(d @ d)
-        if dist >= qp_delta[q]:
+        tol = 1e-9 * qp_h[q]
+        dmin = np.inf
+        dist = np.empty(k1 - k0)
+        ys = np.empty((k1 - k0, 3))
+        bs = np.empty((k1 - k0, 3))
+        for k in range(k0, k1):
+            f = cand_f[k]
+            y, la, lb, lc = closest_point_triangle(x, tri[f, 0], tri[f, 1], tri[f, 2])
+            d = y - x
+            dk = np.sqrt(d @ d)
+            dist[k - k0] = dk
+            ys[k - k0] = y
+            bs[k - k0, 0] = la
+            bs[k - k0, 1] = lb
+            bs[k - k0, 2] = lc
+            if dk < dmin:
+                dmin = dk
+        if dmin >= qp_delta[q]:
             continue
-        tiny = dist <= 1e-8 * qp_h[q]
-        al = 1.0 if tiny else abs(d @ ny) / dist
-        if al < cos_min:
+        pn = np.zeros(3)
+        kbest = -1
+        albest = -1.0
+        for k in range(k0, k1):
+            if dist[k - k0] <= dmin + tol:
+                f = cand_f[k]
+                pn += tri_n[f]
+                al = abs((ys[k - k0] - x) @ tri_n[f])
+                if al > albest:
+                    albest = al
+                    kbest = k
+        pn /= np.sqrt(pn @ pn)
+        if qp_n[q] @ pn >= 0.0:
             continue
-        better = dist < best_d[q] - 1e-12 * qp_h[q] or (abs(dist - best_d[q]) <= 1e-12 * qp_h[q] and al > best_al[q])
-        if not better:
+        d = ys[kbest - k0] - x
+        tiny = dmin <= 1e-8 * qp_h[q]
+        if not tiny and abs(d @ pn) < cos_min * dmin:
             continue
-        best_d[q] = dist
-        best_al[q] = al
-        best_f[q] = f
-        best_bary[q, 0] = la
-        best_bary[q, 1] = lb
-        best_bary[q, 2] = lc
+        best_f[q] = cand_f[kbest]
+        best_bary[q] = bs[kbest - k0]
         if tiny:
-            best_n[q] = -ny
+            best_n[q] = -pn
             best_g[q] = 0.0
         else:
-            s = 1.0 if (-d) @ ny > 0.0 else -1.0
-            best_n[q] = s * d / dist
-            best_g[q] = s * dist
+            s = 1.0 if (-d) @ pn > 0.0 else -1.0
+            best_n[q] = s * d / dmin
+            best_g[q] = s * dmin
 
 
 def body_boxes(tri: np.ndarray, body: np.ndarray):
@@ -163,9 +188,12 @@ def find_projections(qp_x, qp_n, qp_body, qp_delta, qp_h, tri, tri_n, tri_body, 
     key = np.minimum(ba, bb) * base + np.maximum(ba, bb)
     keep = np.isin(key, allowed)
     cq, cf = cq[keep], cf[keep]
+    order = np.argsort(cq, kind="stable")
+    cq, cf = cq[order], cf[order]
+    offsets = np.searchsorted(cq, np.arange(nq + 1)).astype(np.int64)
     _narrow(
         np.ascontiguousarray(qp_x), np.ascontiguousarray(qp_n), np.ascontiguousarray(qp_delta, dtype=float),
-        np.ascontiguousarray(qp_h, dtype=float), cq, cf, np.ascontiguousarray(tri), np.ascontiguousarray(tri_n),
+        np.ascontiguousarray(qp_h, dtype=float), offsets, cf, np.ascontiguousarray(tri), np.ascontiguousarray(tri_n),
         float(cos_min), best_f, best_bary, best_n, best_g,
     )
     return best_f, best_bary, best_n, best_g

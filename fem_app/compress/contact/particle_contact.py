@@ -1,0 +1,373 @@
+"""`ParticleContact`: unbiased Nitsche-Coulomb contact between the particles of one mesh.
+
+Usage from a Newton solver (serial or MPI)::
+
+    pc = ParticleContact(mesh, cell_tags, facet_tags, V, youngs_modulus=E, poisson_ratio=nu,
+                         friction=0.1, gamma0=50.0)
+    pc.search(u, u_prev)                 # at the start of a load step (and between Newton passes)
+    A = pc.create_matrix(J_form)         # whenever pc.pattern_changed (FE + candidate couplings)
+    # residual: b.localForm() zeroed -> pc.add_residual(b, u, u_prev) -> DOLFINx assemble_vector
+    # Jacobian: A.zeroEntries() -> pc.add_jacobian(A, u, u_prev) -> A.assemble(FLUSH)
+    #           -> dolfinx.fem.petsc.assemble_matrix(A, J_form[, bcs]) -> A.assemble()
+
+The projection of every contact point (opposite facet, barycentrics, normal) is frozen
+between two calls of :meth:`search`; the residual and Jacobian are then exactly
+consistent (kernels.py), and Newton converges quadratically. Re-searching at the
+converged state and re-solving until the projection no longer moves ("outer passes")
+recovers the large-sliding solution; ``search`` reports how far the projections moved.
+The candidate couplings (each contact point's own cell and the vertex ring of its
+opposite facet) form the matrix pattern; it is rebuilt only when a new search needs a
+coupling outside it (:attr:`pattern_changed`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import scipy.sparse as sps
+from mpi4py import MPI
+
+from ...errors import ConfigError
+from ..materials import lame
+from . import assembly
+from .exchange import SurfaceExchange
+from .kernels import SLIP, STICK, contact_kernel
+from .material_np import LAW_CODES
+from .search import find_projections
+from .surface import FACET_VERTS, cell_basis_at_quadrature, facet_quadrature, local_surface, triangle_normals
+
+
+@dataclasses.dataclass
+class SearchReport:
+    """Outcome of one :meth:`ParticleContact.search` (counts are global)."""
+
+    points: int  # contact points with a valid projection (both sides of every pair)
+    pattern_changed: bool  # the matrix must be recreated with create_matrix
+    moved: float  # largest change of a kept point's projected position since the previous search (inf if new)
+
+
+def _per_cell(value, cell_body: np.ndarray, name: str) -> np.ndarray:
+    """A float, a {body id: value} mapping or a per-cell array -> per-cell array."""
+    if isinstance(value, dict):
+        missing = set(np.unique(cell_body[cell_body >= 0]).tolist()) - set(value)
+        if missing:
+            raise ConfigError(f"{name}: no value for particles {sorted(missing)[:5]}; give one per particle")
+        out = np.zeros(len(cell_body))
+        for b, v in value.items():
+            out[cell_body == b] = float(v)
+        return out
+    arr = np.asarray(value, float)
+    if arr.ndim == 0:
+        return np.full(len(cell_body), float(arr))
+    if len(arr) != len(cell_body):
+        raise ConfigError(f"{name}: expected one value per local cell ({len(cell_body)}), got {len(arr)}")
+    return arr
+
+
+class ParticleContact:
+    """Particle-particle contact terms for a P1 vector space ``V`` (module docstring).
+
+    ``youngs_modulus``, ``poisson_ratio``: float, {particle id: value}, or per local cell
+    (owned + ghost) arrays. ``law``: 'neo_hookean' or 'svk' (same energies as
+    :mod:`fem_app.compress.materials`). ``gamma0``: Nitsche parameter, gamma = gamma0 E/h.
+    ``margin``: search radius in units of the cell diameter h of the contact point.
+    ``cos_min``: direction filter of the narrow phase. Only theta = 0 is implemented.
+    """
+
+    def __init__(self, mesh, cell_tags, facet_tags, V, youngs_modulus, poisson_ratio, friction=0.0, gamma0=50.0,
+                 theta=0, law="neo_hookean", quadrature_degree=4, margin=1.0, cos_min=0.7, shell_offset=None):
+        if theta != 0:
+            raise ConfigError("particle contact: only nitsche_theta = 0 is implemented for particle pairs; set it to 0")
+        if friction < 0:
+            raise ConfigError(f"particle contact: friction {friction} must be >= 0 (0 = frictionless)")
+        if gamma0 <= 0:
+            raise ConfigError(f"particle contact: gamma0 {gamma0} must be > 0")
+        if law not in LAW_CODES:
+            raise ConfigError(f"particle contact: unknown material law '{law}'; use one of {sorted(LAW_CODES)}")
+        if V.ufl_element().degree() != 1 or V.dofmap.index_map_bs != 3:
+            raise ConfigError("particle contact needs a P1 vector space (compress.degree = 1)")
+        self.mesh, self.V, self.comm = mesh, V, mesh.comm
+        self.friction, self.gamma0, self.law = float(friction), float(gamma0), LAW_CODES[law]
+        self.margin, self.cos_min = float(margin), float(cos_min)
+        cmap = mesh.topology.index_map(3)
+        ncell = cmap.size_local + cmap.num_ghosts
+        tags = np.full(ncell, -1, dtype=np.int64)
+        tags[cell_tags.indices] = cell_tags.values
+        body = tags if shell_offset is None else np.where(tags >= shell_offset, tags - shell_offset, tags)
+        E = _per_cell(youngs_modulus, body, "youngs_modulus")
+        nu = _per_cell(poisson_ratio, body, "poisson_ratio")
+        mu, lmbda = lame(E, nu)
+        self.local, self.facets = local_surface(mesh, cell_tags, facet_tags, V, mu, lmbda, E, shell_offset)
+        self._local_dofs = V.dofmap.list.array.reshape(-1, 4)[
+            np.array([mesh.topology.connectivity(2, 3).links(f)[0] for f in self.facets], dtype=np.int64)
+        ].astype(np.int64)
+        self.bary, self.qw = facet_quadrature(quadrature_degree)
+        imap = V.dofmap.index_map
+        self.n_global = imap.size_global
+        self.owned_range = tuple(imap.local_range)
+        self.node_starts = np.array([r[0] for r in self.comm.allgather(self.owned_range)], dtype=np.int64)
+        self.n_bodies = len(np.unique(np.concatenate(self.comm.allgather(np.unique(body[body >= 0])))))
+        self.keys = None
+        self.pattern_version = 0
+        self._W = None
+        self._pts = None
+        self._xch = None
+
+    @classmethod
+    def from_problem(cls, problem, friction=None, **kw):
+        """Contact for a :class:`~fem_app.compress.problem.CompressionProblem` (its materials and config)."""
+        cells = problem.Q0.dofmap.list.array
+        E = problem.E.x.array[cells]
+        mu, lm = problem.mu.x.array[cells], problem.lmbda.x.array[cells]
+        nu = lm / (2.0 * (lm + mu))
+        cfg = problem.cfg
+        kw.setdefault("gamma0", cfg.nitsche_gamma0)
+        kw.setdefault("quadrature_degree", cfg.contact_quadrature_degree)
+        kw.setdefault("theta", cfg.nitsche_theta)
+        return cls(problem.mesh, problem.cell_tags, problem.facet_tags, problem.V, E, nu,
+                   friction=cfg.friction if friction is None else friction, law=cfg.material,
+                   shell_offset=problem.shell_offset, **kw)
+
+    # -- nodal values on the working surface ---------------------------------
+    def _local_values(self, u) -> np.ndarray:
+        return u.x.array.reshape(-1, 3)[self._local_dofs]
+
+    def _working_values(self, u) -> np.ndarray:
+        """(nf_W, 4, 3) nodal values of ``u`` on the cells of the working facets (local, then received)."""
+        loc = self._local_values(u)
+        if self._xch is None:
+            return loc
+        return np.concatenate([loc, self._xch.values(loc)])
+
+    # -- search -----------------------------------------------------------------
+    def search(self, u, u_prev) -> SearchReport:
+        """(Re)build the contact points on the current surfaces x = X + u (module docstring)."""
+        u.x.scatter_forward()
+        u_prev.x.scatter_forward()
+        loc = self.local
+        x_loc = loc.X + self._local_values(u)
+        h_loc = loc.diameter()
+        if self.comm.size > 1:
+            fsize = self.comm.allreduce(float(h_loc.max()) if len(h_loc) else 0.0, op=MPI.MAX)
+            reach = (self.margin + 2.0) * fsize
+            self._xch = SurfaceExchange.plan(self.comm, loc, x_loc, self.node_starts, reach)
+            W = loc.concatenate(self._xch.received)
+            xW = np.concatenate([x_loc, W.X[len(loc.lf):] + self._xch.values(self._local_values(u))])
+        else:
+            W, xW = loc, x_loc
+        nf = len(W.lf)
+        r = np.arange(nf)
+        fv = FACET_VERTS[W.lf]
+        tri = xW[r[:, None], fv]
+        tri_n, _ = triangle_normals(xW, W.lf)
+        h = W.diameter()
+        nq = len(self.qw)
+        phi = cell_basis_at_quadrature(W.lf, self.bary)  # (nf, nq, 4)
+        qx = np.einsum("fqa,fai->fqi", phi, xW).reshape(-1, 3)
+        qn = np.repeat(tri_n, nq, axis=0)
+        qbody = np.repeat(W.body, nq)
+        qh = np.repeat(h, nq)
+        f_opp, lam, n, g = find_projections(qx, qn, qbody, self.margin * qh, qh, tri, tri_n, W.body, self.cos_min)
+        q = np.flatnonzero(f_opp >= 0)
+        fi, qi, fj = q // nq, q % nq, f_opp[q]
+        fnodes = W.cell_nodes[r[:, None], fv]
+        nodes = np.concatenate([W.cell_nodes[fi], fnodes[fj]], axis=1)
+        start, end = self.owned_range
+        owned = (nodes >= start) & (nodes < end)
+        owned[np.arange(len(fi)), W.lf[fi]] = False  # the cell vertex off the facet carries no residual
+        keep = owned.any(axis=1)
+        old = self._pts
+        self._W = dict(W=W, fv=fv, phi=phi, h=h, N=None)
+        N, area = W.reference_normal_and_area()
+        self._W.update(N=N, area=area, gphi=W.grad_phi())
+        y = np.einsum("pj,pji->pi", lam[q], tri[fj])
+        self._pts = dict(fi=fi[keep], qi=qi[keep], fj=fj[keep], lam=lam[q][keep], n=n[q][keep],
+                         nodes=nodes[keep], owned=owned[keep], y=y[keep],
+                         own_facet=(W.owner[fi[keep]] == self.comm.rank))
+        moved = self._moved(old, W)
+        required = assembly.pair_keys(self._pts["nodes"], self._pts["owned"], self.n_global)
+        missing = self.keys is None or not np.all(np.isin(required, self.keys))
+        if self.comm.allreduce(int(missing), op=MPI.MAX):
+            self.keys = np.union1d(required, self._ring_keys())
+            self.pattern_version += 1
+            changed = True
+        else:
+            changed = False
+        self._last_version_consumed = getattr(self, "_last_version_consumed", 0)
+        npts = self.comm.allreduce(int(np.sum(self._pts["own_facet"])), op=MPI.SUM)
+        return SearchReport(points=npts, pattern_changed=changed, moved=moved)
+
+    def _moved(self, old, W) -> float:
+        """Largest shift of the projected point y of contact points present in both searches (inf if the
+        set of points changed)."""
+        fn = W.cell_nodes[np.arange(len(W.lf))[:, None], FACET_VERTS[W.lf]]
+        rows = np.column_stack([np.sort(fn[self._pts["fi"]], axis=1), self._pts["qi"]]).astype(np.int64)
+        key = np.ascontiguousarray(rows).view(np.dtype((np.void, rows.dtype.itemsize * 4))).ravel()
+        self._pts["key"] = key
+        if old is None:
+            return float(self.comm.allreduce(np.inf if len(key) else 0.0, op=MPI.MAX))
+        common, ia, ib = np.intersect1d(key, old["key"], return_indices=True)
+        d = np.linalg.norm(self._pts["y"][ia] - old["y"][ib], axis=1).max() if len(common) else 0.0
+        if len(common) != len(key) or len(common) != len(old["key"]):
+            d = np.inf
+        return float(self.comm.allreduce(d, op=MPI.MAX))
+
+    def _ring_keys(self) -> np.ndarray:
+        """Couplings of each point's cell with the vertex ring of its opposite facet (candidate pattern)."""
+        pts, W = self._pts, self._W["W"]
+        if len(pts["fi"]) == 0:
+            return np.zeros(0, dtype=np.int64)
+        fv = self._W["fv"]
+        fnodes = W.cell_nodes[np.arange(len(W.lf))[:, None], fv]
+        allnodes, inv = np.unique(np.concatenate([W.cell_nodes.ravel(), fnodes.ravel()]), return_inverse=True)
+        fcomp = inv[W.cell_nodes.size :].reshape(-1, 3)
+        ccomp = inv[: W.cell_nodes.size].reshape(-1, 4)
+        nf, nn = len(W.lf), len(allnodes)
+        M = sps.csr_matrix((np.ones(3 * nf), (np.repeat(np.arange(nf), 3), fcomp.ravel())), shape=(nf, nn))
+        ring = ((M @ M.T) @ M).astype(bool).astype(float)  # facet -> nodes of facets sharing a vertex
+        combos, idx = np.unique(np.column_stack([pts["fi"], pts["fj"]]), axis=0, return_index=True)
+        C = sps.csr_matrix((np.ones(4 * len(combos)), (np.repeat(np.arange(len(combos)), 4), ccomp[combos[:, 0]].ravel())),
+                           shape=(len(combos), nn))
+        Q = (C + ring[combos[:, 1]]).astype(bool).astype(float)
+        pat = (Q.T @ Q).tocoo()
+        rows, cols = allnodes[pat.row], allnodes[pat.col]
+        start, end = self.owned_range
+        m = (rows >= start) & (rows < end)
+        return np.unique(rows[m].astype(np.int64) * self.n_global + cols[m].astype(np.int64))
+
+    # -- evaluation -------------------------------------------------------------
+    def _evaluate(self, u, u_prev, want_jac: bool, only=None):
+        if self._pts is None:
+            raise RuntimeError("ParticleContact.search(u, u_prev) must be called before evaluating contact terms")
+        u.x.scatter_forward()
+        pts, Wd = self._pts, self._W
+        W = Wd["W"]
+        sel = np.arange(len(pts["fi"])) if only is None else only
+        uW = self._working_values(u)
+        dW = uW - self._working_values(u_prev)
+        xW = W.X + uW
+        fi, qi, fj = pts["fi"][sel], pts["qi"][sel], pts["fj"][sel]
+        r = np.arange(len(fj))
+        fvj = Wd["fv"][fj]
+        npt = len(fi)
+        res = np.zeros((npt, 21))
+        jac = np.zeros((npt, 21, 21) if want_jac else (1, 21, 21))
+        p, g, state = np.zeros(npt), np.zeros(npt), np.zeros(npt, dtype=np.int64)
+        if npt:
+            gamma = self.gamma0 * W.E[fi] / Wd["h"][fi]
+            w0 = self.qw[qi] * 2.0 * Wd["area"][fi]
+            contact_kernel(
+                np.ascontiguousarray(xW[fi]), np.ascontiguousarray(Wd["gphi"][fi]),
+                np.ascontiguousarray(Wd["phi"][fi, qi]), np.ascontiguousarray(Wd["N"][fi]), w0,
+                np.ascontiguousarray(xW[fj[:, None], fvj]), np.ascontiguousarray(pts["lam"][sel]),
+                np.ascontiguousarray(pts["n"][sel]), np.ascontiguousarray(dW[fi]),
+                np.ascontiguousarray(dW[fj[:, None], fvj]), W.mu[fi], W.lmbda[fi], gamma, self.friction,
+                self.law, want_jac, res, jac, p, g, state,
+            )
+            del r
+        return res, jac, p, g, state
+
+    def add_residual(self, b, u, u_prev) -> None:
+        """Add the contact residual (kernels.py, R) to ``b``: a PETSc Vec or its ghosted local array.
+
+        Only owned rows are written, so a following ``ghostUpdate(ADD, REVERSE)`` is harmless.
+        """
+        res, _, _, _, _ = self._evaluate(u, u_prev, want_jac=False)
+        local_nodes = self._pts["nodes"] - self.owned_range[0]
+        if hasattr(b, "localForm"):
+            with b.localForm() as bl:
+                assembly.add_vector(bl.array, local_nodes, self._pts["owned"], res)
+        else:
+            assembly.add_vector(b, local_nodes, self._pts["owned"], res)
+
+    def add_jacobian(self, A, u, u_prev) -> None:
+        """Add the contact Jacobian blocks (kernels.py, K) to ``A`` with ADD_VALUES (global indices).
+
+        On a matrix not yet assembled, zero blocks are first written at every candidate
+        coupling, so the first final assembly keeps all of them.
+        """
+        _, jac, _, _, _ = self._evaluate(u, u_prev, want_jac=True)
+        if not A.assembled and self.keys is not None:
+            assembly.write_zero_blocks(A, self.keys, self.n_global)
+        assembly.add_blocks(A, self._pts["nodes"], self._pts["owned"], jac)
+
+    def create_matrix(self, J_form):
+        """A PETSc matrix with the pattern of ``J_form`` plus all candidate couplings, nonzeros checked."""
+        if self.keys is None:
+            raise RuntimeError("ParticleContact.search must run before create_matrix")
+        self._last_version_consumed = self.pattern_version
+        return assembly.create_contact_matrix(J_form, self.V, self.keys)
+
+    def insert_sparsity(self, pattern) -> None:
+        """Insert the candidate couplings into an unassembled DOLFINx pattern of the form (local columns only)."""
+        if self.keys is not None:
+            assembly.insert_into_form_pattern(pattern, self.V, self.keys)
+        self._last_version_consumed = self.pattern_version
+
+    @property
+    def pattern_changed(self) -> bool:
+        """True when the candidate couplings changed since the last create_matrix/insert_sparsity."""
+        return self.pattern_version != getattr(self, "_last_version_consumed", -1)
+
+    # -- diagnostics ------------------------------------------------------------
+    def diagnostics(self, u, u_prev=None) -> dict:
+        """Pairs in contact, mean coordination number, max penetration, contact force, facet pressure.
+
+        Counts use each rank's own facets only (no double counting under MPI). Returns a dict:
+        ``pairs`` (number of distinct particle pairs with p > 0 somewhere), ``coordination``
+        (2 pairs / number of particles), ``max_penetration`` (max of -g over points with
+        p > 0, 0 if none), ``stick``/``slip`` point counts, ``normal_force`` (sum over all
+        points of w0 p / 2: the total normal force transmitted between particles, each pair
+        counted once), and ``facet_pressure`` (per owned contact facet in ``facets`` order,
+        the mean of p over its quadrature points weighted by w0).
+        """
+        u_prev = u if u_prev is None else u_prev
+        own = np.flatnonzero(self._pts["own_facet"])
+        res, _, p, g, state = self._evaluate(u, u_prev, want_jac=False, only=own)
+        W = self._W["W"]
+        fi, fj = self._pts["fi"][own], self._pts["fj"][own]
+        act = p > 0
+        bb = np.sort(np.column_stack([W.body[fi[act]], W.body[fj[act]]]), axis=1)
+        allp = np.concatenate([x for x in self.comm.allgather(bb) if len(x)] or [np.zeros((0, 2), np.int64)])
+        pairs = len(np.unique(allp, axis=0)) if len(allp) else 0
+        pen = self.comm.allreduce(float((-g[act]).max()) if act.any() else 0.0, op=MPI.MAX)
+        w0 = self.qw[self._pts["qi"][own]] * 2.0 * self._W["area"][fi]
+        force = self.comm.allreduce(float(np.sum(0.5 * w0 * p)), op=MPI.SUM)
+        nloc = len(self.local.lf)
+        num = np.bincount(fi, weights=w0 * p, minlength=nloc)[:nloc]
+        den = self.qw.sum() * 2.0 * self._W["area"][:nloc]
+        return dict(
+            pairs=pairs,
+            coordination=2.0 * pairs / max(self.n_bodies, 1),
+            max_penetration=max(pen, 0.0),
+            stick=self.comm.allreduce(int(np.sum(state == STICK)), op=MPI.SUM),
+            slip=self.comm.allreduce(int(np.sum(state == SLIP)), op=MPI.SUM),
+            normal_force=force,
+            facets=self.facets,
+            facet_pressure=num / den,
+        )
+
+    def as_contribution(self):
+        """An adapter implementing :class:`fem_app.compress.solver.Contribution` for NewtonSolver."""
+        return SolverContribution(self)
+
+
+class SolverContribution:
+    """ParticleContact behind the NewtonSolver's Contribution protocol (search at each step start)."""
+
+    def __init__(self, contact: ParticleContact):
+        self.contact = contact
+
+    def begin_step(self, problem) -> bool:
+        self.contact.search(problem.u, problem.u_prev)
+        return self.contact.pattern_changed
+
+    def insert_sparsity(self, pattern) -> None:
+        self.contact.insert_sparsity(pattern)
+
+    def add_residual(self, problem, b_local) -> None:
+        self.contact.add_residual(b_local, problem.u, problem.u_prev)
+
+    def add_jacobian(self, problem, A) -> None:
+        self.contact.add_jacobian(A, problem.u, problem.u_prev)
