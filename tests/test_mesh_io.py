@@ -117,6 +117,21 @@ def test_outside_packing_refused_naming_ids(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_zero_shell_thickness_refused():
+    p = lattice_packing(3, shell=0.01)
+    p.shell[1] = 0.0
+    with pytest.raises(InputFileError, match=r"zero shell thickness \(ids 2\)"):
+        check_packing(p)
+
+
+def test_same_input_gives_identical_files(tmp_path):
+    p = lattice_packing(3, seed=7)
+    a = mesh_packing(p, tmp_path / "a.msh", MeshConfig(xdmf=False), COMM)
+    b = mesh_packing(p, tmp_path / "b.msh", MeshConfig(xdmf=False), COMM)
+    assert (tmp_path / "a.msh").read_bytes() == (tmp_path / "b.msh").read_bytes()
+    assert a["cells_per_tag"] == b["cells_per_tag"]
+
+
 def test_touching_particles_and_walls_are_accepted():
     """Tangent spheres and spheres touching a wall are separate, valid bodies."""
     check_packing(spheres([[0.1, 0.5, 0.5], [0.3, 0.5, 0.5]], 0.1, [1, 1, 1]))

@@ -9,7 +9,9 @@ Two checks on the outer surfaces (cores plus shells), with the exact tests of
   scaled by ``1 - tol`` about its centre, crosses a wall (support function,
   eq. (4) of Yi, Wang & Sastry 2006).
 
-Both raise :class:`~fem_app.errors.InputFileError` naming the particle ids
+A ``shell`` column with a zero thickness on some particle is refused too (a
+coating of zero thickness has no elements). All raise
+:class:`~fem_app.errors.InputFileError` naming the particle ids
 (index + 1), at most 10 of them in the message, and the total count.
 """
 
@@ -32,6 +34,12 @@ def check_packing(packing: Packing, tolerance: float = 1e-6, source: str = "pack
     """Raise InputFileError if particles overlap or leave the box; ``source`` names the input in messages."""
     from ..pack.overlap import bounding_radii, outside_box, overlapping_pairs
 
+    if packing.shell is not None and np.any(packing.shell <= 0):
+        ids = [str(i + 1) for i in np.nonzero(packing.shell <= 0)[0]]
+        raise InputFileError(
+            f"{source}: {len(ids)} particle(s) with zero shell thickness (ids {_listing(ids)}); "
+            "a coating needs thickness > 0 on every particle, or drop the 'shell' column"
+        )
     c = packing.centres
     Q = packing.shape_matrices(outer=True)
     pairs, _ = overlapping_pairs(c, Q, bounding_radii(packing.outer_axes), scale=1.0 - tolerance)
