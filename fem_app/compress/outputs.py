@@ -53,9 +53,11 @@ def step_record(
 ) -> dict:
     """The history row of the current (converged) state (forces from the contact tractions).
 
-    ``forces``, ``reg_work`` and ``reg_force`` are the plane forces and the regularisation
-    work and force of the step just taken; the stepper measures them before u_prev is
-    updated, since friction and regularisation depend on the step increment.
+    ``forces`` and ``reg_force`` are the plane forces and the regularisation force of the
+    step just taken (the stepper measures them before u_prev is updated, since friction
+    and regularisation depend on the step increment); ``reg_work`` is the regularisation
+    work summed over all steps so far, logged against the strain energy (the ratio plays
+    the role of Abaqus' ALLSD/ALLIE).
     """
     Lx, Ly, Lz = problem.box
     forces = problem.plane_forces() if forces is None else forces

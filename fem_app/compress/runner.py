@@ -73,7 +73,7 @@ def run_compression(
                 res.iterations,
                 res.step_size,
                 res.forces,
-                res.regularisation_work,
+                out.rows[-1]["regularisation_work"] + res.regularisation_work,
                 res.regularisation_force,
             )
             out.log(f"step {state.step} Newton residuals {' '.join(f'{r:.3e}' for r in res.residuals)}")
