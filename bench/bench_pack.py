@@ -110,7 +110,7 @@ def main(argv=None) -> None:
         fine = round(best + 0.01, 2)
         while fine < round(best + 0.05, 2) - 1e-9 and attempt(fine):
             fine = round(fine + 0.01, 2)
-    print(f"  highest volume fraction reached: {best if best is not None else 'none'}")
+    print(f"  highest volume fraction reached: {f'{best:.2f}' if best is not None else 'none'}")
 
 
 if __name__ == "__main__":
