@@ -163,14 +163,18 @@ def calibrate(curves: CurveSet, observations: list[Observation], modulus: float,
     have_sd = all(o.sd is not None for o in observations)
     sigma = np.array([o.sd for o in observations]) if have_sd else np.ones(len(observations))
     f_grid, idx, w = _friction_grid(fs, grid)
+    def scan(moduli):
+        chi2 = np.empty((len(moduli), len(f_grid)))
+        preds = []
+        for j, E in enumerate(moduli):
+            table = _prediction_table(curves, shape, pressures, E)
+            chi2[j], pred = _chi2_over_friction(table, idx, w, observed, sigma)
+            preds.append(pred)
+        return chi2, preds
+
     moduli = np.geomspace(modulus / modulus_factor, modulus * modulus_factor, modulus_grid) if fit_modulus \
         else np.array([modulus])
-    chi2 = np.empty((len(moduli), len(f_grid)))
-    preds = []
-    for j, E in enumerate(moduli):
-        table = _prediction_table(curves, shape, pressures, E)
-        chi2[j], pred = _chi2_over_friction(table, idx, w, observed, sigma)
-        preds.append(pred)
+    chi2, preds = scan(moduli)
     if not np.isfinite(chi2).any():
         lo_hi = [c.pressure_range() for c in curves.for_shape(shape)]
         top = max(h for _, h in lo_hi)
@@ -178,6 +182,20 @@ def calibrate(curves: CurveSet, observations: list[Observation], modulus: float,
             f"the measured pressures (normalised {pressures.min() / modulus:.3g} to {pressures.max() / modulus:.3g}) "
             f"are beyond the {shape} curves (up to {top:.3g}); extend the sweep to higher volume fractions"
         )
+    if fit_modulus:
+        # refine the modulus grid over the region near the minimum (profile within a generous Delta chi^2)
+        prof = chi2.min(axis=1)
+        near = np.flatnonzero(prof <= prof.min() + max(prof.min(), 1.0) * 4.0)
+        lo_j, hi_j = max(near[0] - 1, 0), min(near[-1] + 1, len(moduli) - 1)
+        if hi_j > lo_j:
+            fine = np.geomspace(moduli[lo_j], moduli[hi_j], modulus_grid)
+            chi2_f, preds_f = scan(fine)
+            keep = (moduli < fine[0]) | (moduli > fine[-1])
+            moduli = np.concatenate([moduli[keep], fine])
+            chi2 = np.concatenate([chi2[keep], chi2_f])
+            preds = [p for p, k in zip(preds, keep) if k] + preds_f
+            o = np.argsort(moduli)
+            moduli, chi2, preds = moduli[o], chi2[o], [preds[k] for k in o]
     j, i = np.unravel_index(int(np.argmin(chi2)), chi2.shape)
     best = float(chi2[j, i])
     k = 2 if fit_modulus else 1

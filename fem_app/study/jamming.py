@@ -22,7 +22,7 @@ the normalised plate pressure P(phi) = F_plate / (Lx Ly E) against the volume fr
    clipped to [first phi, phi_0].
 
 The reported uncertainty is the quadrature sum of (a) the half range of phi_J over the
-criterion variants threshold x {1/2, 1, 2} and window + {0, 2} (threshold sensitivity),
+criterion variants threshold x {1/2, 1, 2} and window + {0, 2, 4} (threshold sensitivity),
 (b) the standard error of phi_J in the fit (including its spread over the exponents beta
 that fit about as well), and (c) the sampling resolution
 Delta phi / sqrt(12) (Delta phi: median step of phi near the onset).
@@ -232,7 +232,7 @@ def jamming_fraction(vf, pressure, criterion: JammingCriterion | None = None, co
     vf, p = vf[order], p[order]
     phi, beta, se, b, s, levels, crossings, first = _onset(vf, p, crit, crit.window, crit.threshold)
     variants = []
-    for w in (crit.window, crit.window + 2):
+    for w in (crit.window, crit.window + 2, crit.window + 4):
         for t in (crit.threshold / 2, crit.threshold, crit.threshold * 2):
             try:
                 variants.append(_onset(vf, p, crit, w, t)[0])
