@@ -188,3 +188,20 @@ def test_grading_refines_towards_contacts():
     assert len(d.tets) > 2 * len(plain.tets)
     q = mesh_quality(d.x, d.tets)
     assert q.inverted == 0 and q.degenerate == 0
+
+
+def test_contact_points_of_spheres_and_walls_are_exact():
+    """Spheres 0.004 apart along x: the points are the facing poles; the wall point is the extreme point."""
+    from fem_app.mesh.contacts import contact_points_body, contact_points_world
+
+    R = 0.1
+    p = Packing(centres=[[R, 0.3, 0.3], [3 * R + 0.004, 0.3, 0.3], [0.5, 0.3, 0.5]], axes=[[R, R, R]] * 3,
+                quaternions=[[1, 0, 0, 0], [1, 0, 0, 0], [0.5, 0.5, 0.5, 0.5]], box=[0.7, 0.6, 0.61])
+    pts = contact_points_world(p, 0.05)
+    assert sorted(map(tuple, np.round(pts[0], 12))) == sorted([(0.0, 0.3, 0.3), (2 * R, 0.3, 0.3)])
+    assert np.allclose(pts[1], [[2 * R + 0.004, 0.3, 0.3]])
+    assert np.allclose(pts[2], [[0.5, 0.3, 0.6]])  # 0.01 below the lid: within the 5 % gap
+    body = contact_points_body(p, 0.05)
+    R2 = p.rotations[2]
+    assert np.allclose(body[2], (np.array([0.5, 0.3, 0.6]) - p.centres[2]) @ R2)
+    assert np.allclose(np.linalg.norm(body[0], axis=1), R)
