@@ -172,3 +172,10 @@ def petsc_matrix_from_pattern(comm, pattern):
     import dolfinx.cpp.la.petsc  # noqa: F401
 
     return dolfinx.cpp.la.petsc.create_matrix(comm, pattern)
+
+
+def gmsh_model_to_mesh(model, comm, rank: int = 0, gdim: int = 3):
+    """(mesh, cell_tags, facet_tags) from the physical groups of a gmsh model living on ``rank``."""
+    import dolfinx.io.gmshio
+
+    return dolfinx.io.gmshio.model_to_mesh(model, comm, rank, gdim=gdim)

@@ -61,8 +61,21 @@ def test_msh_is_a_gmsh_model_with_one_group_per_particle(written):
         assert gmsh.model.getPhysicalName(3, 4) == "particle 4"
         _, tets, _ = gmsh.model.mesh.getElements(3, 2)
         assert len(tets[0]) == s["cells_per_tag"]["2"]
+        # DOLFINx's own gmsh converter reads the same bodies and surfaces from the model
+        from fem_app._dolfinx import gmsh_model_to_mesh
+
+        msh, ct, ft = gmsh_model_to_mesh(gmsh.model, COMM, 0)
+        u, c = np.unique(ct.values, return_counts=True)
+        assert dict(zip(u.tolist(), c.tolist())) == {int(k): v for k, v in s["cells_per_tag"].items()}
+        assert len(ft.indices) == len(exterior_facets_of(msh))
     finally:
         gmsh.finalize()
+
+
+def exterior_facets_of(msh):
+    from fem_app._dolfinx import exterior_facets
+
+    return exterior_facets(msh)
 
 
 def _check_loaded(L, side):
