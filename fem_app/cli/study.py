@@ -111,6 +111,8 @@ def run_sweep(args: argparse.Namespace) -> int:
     comm = _comm()
     rank0 = comm is None or comm.rank == 0
     if args.dry_run:
+        if not rank0:
+            return 0
         index = read_index(results)
         for s in plan(cfg):
             state = run_status(results / "runs" / s.name)

@@ -10,16 +10,18 @@ the normalised plate pressure P(phi) = F_plate / (Lx Ly E) against the volume fr
 2. Pre-jamming level: over the first ``baseline_fraction`` of the phi range, the baseline
    b = median(P) and the noise s = 1.4826 MAD(P) (the standard deviation for Gaussian noise).
    The excess pressure is e(phi) = P_smooth(phi) - b.
-3. Levels: L_0 = ``threshold`` * max(s, ``noise_floor`` * max e) and ``levels`` values
-   geometrically spaced from L_0 up to min(L_0 10^``decades``, max e / 2).
-   phi_k = the persistent crossing of L_k: the phi after which e stays above L_k to the end of
-   the run (interpolated between the bracketing steps, log-linearly where e > 0).
+3. Rising branch: the lowest trustworthy excess is L_0 = ``threshold`` * max(s, ``noise_floor``
+   * max e); phi_0 = the persistent crossing of L_0 (the phi after which e stays above L_0 to
+   the end of the run, interpolated log-linearly where e > 0). The persistent envelope
+   e*(phi) = min over phi' >= phi of e(phi') is taken at the steps where L_0 <= e* <=
+   min(L_0 10^``decades``, max e / 2) (widened to max e / 2 when that leaves fewer than
+   ``min_fit_points`` steps).
 4. Extrapolate to zero excess: near jamming the pressure of packed elastic bodies rises as a
    power of the overcompression, e = C (phi - phi_J)^beta (beta = 3/2 for Hertzian contacts;
-   O'Hern et al., Phys. Rev. E 68, 011306, 2003), so phi_k = phi_J + (L_k / C)^(1/beta).
-   For each beta of a grid over [``beta_min``, ``beta_max``] the model is linear in
-   (phi_J, C^(-1/beta)); the beta with the least squared residual gives phi_J, which is
-   clipped to [first phi, phi_0].
+   O'Hern et al., Phys. Rev. E 68, 011306, 2003), i.e. phi = phi_J + (e / C)^(1/beta).
+   For each beta of a grid over [``beta_min``, ``beta_max``] this is linear in
+   (phi_J, C^(-1/beta)); the beta with the least squared residual over the branch points gives
+   phi_J, which is clipped to [first phi, phi_0].
 
 The reported uncertainty is the quadrature sum of (a) the half range of phi_J over the
 criterion variants threshold x {1/2, 1, 2} and window + {0, 2, 4} (threshold sensitivity),
@@ -57,7 +59,7 @@ class JammingCriterion:
     baseline_fraction: float = 0.25
     threshold: float = 5.0
     noise_floor: float = 1e-4
-    levels: int = 12
+    min_fit_points: int = 12
     decades: float = 2.0
     beta_min: float = 1.0
     beta_max: float = 3.0
@@ -70,7 +72,7 @@ class JammingCriterion:
         require(0 < self.baseline_fraction < 1, f"{s}.baseline_fraction", "must lie in (0, 1)")
         require(self.threshold > 0, f"{s}.threshold", "must be > 0")
         require(0 < self.noise_floor < 1, f"{s}.noise_floor", "must lie in (0, 1)")
-        require(self.levels >= 3, f"{s}.levels", "must be >= 3")
+        require(self.min_fit_points >= 3, f"{s}.min_fit_points", "must be >= 3")
         require(self.decades > 0, f"{s}.decades", "must be > 0")
         require(0 < self.beta_min <= self.beta_max, f"{s}.beta_min", "need 0 < beta_min <= beta_max")
         require(self.coordination_threshold > 0, f"{s}.coordination_threshold", "must be > 0")
@@ -87,8 +89,8 @@ class JammingResult:
     first_crossing: float
     baseline: float
     noise: float
-    levels: np.ndarray
-    crossings: np.ndarray
+    fit_excess: np.ndarray       # the rising-branch points used in the fit: excess pressure e*
+    fit_fractions: np.ndarray    # ... and their volume fractions
     variants: tuple[float, ...]
     coordination_fraction: float | None = None
     coordination_consistent: bool | None = None
@@ -142,7 +144,7 @@ def persistent_crossing(x: np.ndarray, y: np.ndarray, level: float) -> float | N
 
 
 def _fit_onset(levels: np.ndarray, crossings: np.ndarray, betas: np.ndarray) -> tuple[float, float, float]:
-    """Least-squares phi_k = phi_J + c L_k^(1/beta) over the beta grid: (phi_J, beta, standard error).
+    """Least-squares phi_k = phi_J + c e_k^(1/beta) over the beta grid: (phi_J, beta, standard error).
 
     The standard error combines the error of phi_J at the best beta (residual variance
     SSE/(n-3)) with the half range of phi_J over the betas whose SSE stays within
@@ -201,7 +203,7 @@ def _onset(vf: np.ndarray, p: np.ndarray, crit: JammingCriterion, window: int, t
     # the persistent envelope: the lowest excess from each step to the end of the run
     envelope = np.minimum.accumulate(excess[::-1])[::-1]
     sel = (envelope >= low) & (envelope <= top)
-    if sel.sum() < crit.levels:
+    if sel.sum() < crit.min_fit_points:
         sel = (envelope >= low) & (envelope <= 0.5 * peak)
     levels, crossings = envelope[sel], vf[sel]
     if len(levels) < 3:
@@ -251,7 +253,7 @@ def jamming_fraction(vf, pressure, criterion: JammingCriterion | None = None, co
             z_ok = abs(z_phi - phi) <= max(3 * sigma, crit.coordination_tolerance)
     return JammingResult(
         fraction=phi, uncertainty=sigma, exponent=beta, first_crossing=float(first), baseline=b, noise=s,
-        levels=levels, crossings=crossings, variants=tuple(variants),
+        fit_excess=levels, fit_fractions=crossings, variants=tuple(variants),
         coordination_fraction=z_phi, coordination_consistent=z_ok,
     )
 
