@@ -7,6 +7,7 @@ history.csv/summary.json with known jamming fractions; no simulation happens her
 from __future__ import annotations
 
 import csv
+import dataclasses
 import html.parser
 import json
 from pathlib import Path
@@ -72,7 +73,7 @@ def test_sweep_is_resumable_and_skips_done_runs(tmp_path):
     # a run interrupted mid-way (history, no summary) is resumed; a retried failure runs again
     (tmp_path / "runs" / "ellipsoid-f0.3-s1" / "summary.json").unlink()
     r3 = SyntheticRunner()
-    index = _sweep(tmp_path, r3, StudyConfig(**{**CFG.__dict__, "retry_failed": True}))
+    index = _sweep(tmp_path, r3, dataclasses.replace(CFG, retry_failed=True))
     assert sorted(r3.calls) == [("ellipsoid", 0.3, 1, True), ("sphere", 1.0, 2, False)]
     assert all(r["status"] == "completed" for r in index.values())
 
