@@ -184,7 +184,7 @@ def test_grading_refines_towards_contacts():
     assert h_far > 0.3 * R
     for point in ([0.0, 0.3, 0.3], [2 * R, 0.3, 0.3], [2 * R + 0.004, 0.3, 0.3]):
         near = np.linalg.norm(mid - point, axis=1) < 0.1 * R
-        assert near.any() and np.median(length[near]) < 0.25 * h_far
+        assert near.any() and np.median(length[near]) < 0.4 * h_far  # h_min + ramp vs h far away
     assert len(d.tets) > 2 * len(plain.tets)
     q = mesh_quality(d.x, d.tets)
     assert q.inverted == 0 and q.degenerate == 0

@@ -75,3 +75,11 @@ def test_config_file_table_and_flag_precedence(tmp_path, packing_file, capsys):
     assert rc == 2 and "mesh.element_sise" in err and len(err.strip().splitlines()) == 1
     rc, _, err = run(["mesh", str(packing_file), "-o", str(out), "--element-size", "-1"], capsys)
     assert rc == 2 and "mesh.element_size" in err
+
+
+def test_unwritable_output_gives_exit_2_one_line(tmp_path, packing_file, capsys):
+    blocker = tmp_path / "afile"
+    blocker.write_text("not a directory\n")
+    rc, _, err = run(["mesh", str(packing_file), "-o", str(blocker / "m.msh")], capsys)
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "cannot write the mesh files" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile", "lat.csv"]

@@ -166,15 +166,24 @@ def staged_outputs(msh_path: str | os.PathLike, comm=None, xdmf: bool = True):
     final = Path(msh_path)
     stage: dict[str, Path] = {}
     tmpdir = None
+    error = None
     if rank == 0:
-        final.parent.mkdir(parents=True, exist_ok=True)
-        stage["msh"] = _tmp_name(final)
-        stage["json"] = _tmp_name(sidecar_path(final))
-        if xdmf:
-            tmpdir = Path(tempfile.mkdtemp(prefix=f".{final.stem}.", suffix=".tmp", dir=final.parent))
-            stage["xdmf"] = tmpdir / (final.stem + ".xdmf")
+        try:
+            final.parent.mkdir(parents=True, exist_ok=True)
+            stage["msh"] = _tmp_name(final)
+            stage["json"] = _tmp_name(sidecar_path(final))
+            if xdmf:
+                tmpdir = Path(tempfile.mkdtemp(prefix=f".{final.stem}.", suffix=".tmp", dir=final.parent))
+                stage["xdmf"] = tmpdir / (final.stem + ".xdmf")
+        except OSError as e:
+            for p in stage.values():
+                with contextlib.suppress(OSError):
+                    os.unlink(p)
+            error = f"cannot write the mesh files in '{final.parent}' ({e.strerror or e}); choose another -o path"
     if comm is not None:
-        stage = comm.bcast(stage, root=0)
+        stage, error = comm.bcast((stage, error), root=0)
+    if error is not None:
+        raise InputFileError(error)
     ok = False
     try:
         yield stage

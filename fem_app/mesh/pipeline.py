@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import config as _config
-from ..errors import ConfigError
+from ..errors import ConfigError, FemAppError
 from ..pack.packing import Packing
 from .config import MeshConfig
 from .io import dolfinx_from_data, sidecar_dict, staged_outputs, write_msh, write_xdmf
@@ -52,6 +52,27 @@ def verify(data: MeshData, packing: Packing) -> dict:
             "volume_error": {"min": float(err.min()), "max": float(err.max()), "mean": float(err.mean())}}
 
 
+def on_root(comm, fn):
+    """Run ``fn()`` on rank 0 only and return its result there (None elsewhere).
+
+    A failure on rank 0 is broadcast, so every rank raises (user errors keep their
+    class and message) instead of the other ranks waiting forever in the next
+    collective call.
+    """
+    result, error = None, None
+    if comm.rank == 0:
+        try:
+            result = fn()
+        except Exception as e:  # re-raised below on every rank
+            error = e
+    kind, msg = comm.bcast(None if error is None else (type(error), str(error)), root=0) or (None, None)
+    if comm.rank == 0 and error is not None:
+        raise error
+    if kind is not None:
+        raise kind(msg) if issubclass(kind, FemAppError) else RuntimeError(f"rank 0 failed: {msg}")
+    return result
+
+
 def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
@@ -72,19 +93,21 @@ def mesh_packing(packing: Packing, output: str | Path, cfg: MeshConfig = MeshCon
     t0 = time.perf_counter()
     check_packing(packing, cfg.overlap_tolerance, source=f"packing '{source}'" if source else "packing")
     timings = {"check": time.perf_counter() - t0}
-    data = None
-    if comm.rank == 0:
+
+    def build():
         t = time.perf_counter()
         data = build_mesh(packing, cfg)
         timings["build"] = time.perf_counter() - t
         t = time.perf_counter()
         checks = verify(data, packing)
         timings["verify"] = time.perf_counter() - t
+        return data, checks
+
+    data, checks = on_root(comm, build) or (None, None)
     with staged_outputs(output, comm, xdmf=cfg.xdmf) as stage:
-        if comm.rank == 0:
-            t = time.perf_counter()
-            write_msh(data, stage["msh"])
-            timings["write_msh"] = time.perf_counter() - t
+        t = time.perf_counter()
+        on_root(comm, lambda: write_msh(data, stage["msh"]))
+        timings["write_msh"] = time.perf_counter() - t
         if cfg.xdmf:
             t = time.perf_counter()
             msh, ct, ft, it = dolfinx_from_data(data, comm)
