@@ -135,7 +135,7 @@ def test_calibration_with_modulus():
 def test_sl20_three_points_report_residuals():
     obs = [Observation(p, vf, None, f"{p / KG:.0f} kg/cm^2") for p, vf in paper.SL20_COMPRESSION]
     cal = calibrate(paper_like_curves(), obs, 4.8e9)
-    lines = cal.lines(obs)
+    lines = cal.lines()
     assert len(cal.residuals) == 3 and "residual" in lines[3]
     assert cal.friction_interval is not None
 
@@ -162,3 +162,14 @@ def test_read_observations(tmp_path):
     p.write_text("pressure,volume_fraction\n1 MPa,150\n")
     with pytest.raises(InputFileError, match="outside"):
         read_observations(p)
+
+
+def test_calibration_can_leave_out_points_beyond_the_curves():
+    curves = paper_like_curves()
+    obs = [Observation(p, vf, None, f"{p / KG:.0f} kg/cm^2") for p, vf in paper.SL20_COMPRESSION]
+    obs.append(Observation(5000 * KG, 0.95, None, "5000 kg/cm^2"))
+    with pytest.raises(InfeasibleError):
+        calibrate(curves, obs[3:], 4.8e9)
+    cal = calibrate(curves, obs, 4.8e9, drop_out_of_range=True)
+    assert len(cal.residuals) == 3 and "left out 5000 kg/cm^2" in cal.notes[0]
+    assert any("5000" in line for line in cal.lines())

@@ -217,7 +217,7 @@ def run_calibrate(args: argparse.Namespace) -> int:
     obs = read_observations(args.data, args.pressure_unit)
     curves = read_curves(args.curves)
     res = calibrate(curves, obs, E, args.shape, fit_modulus=args.fit_modulus, modulus_factor=args.modulus_factor)
-    for line in res.lines(obs):
+    for line in res.lines():
         print(line)
     return 0
 

@@ -86,6 +86,7 @@ class CalibrationResult:
     modulus: float
     modulus_interval: tuple[float, float] | None
     fitted_modulus: bool
+    used: tuple[Observation, ...]
     observed: np.ndarray
     predicted: np.ndarray
     residuals: np.ndarray
@@ -93,7 +94,7 @@ class CalibrationResult:
     scale: float | None
     notes: tuple[str, ...]
 
-    def lines(self, observations: list[Observation]) -> list[str]:
+    def lines(self) -> list[str]:
         out = []
         fi = self.friction_interval
         out.append(f"best friction f = {self.friction:.4g}" +
@@ -103,7 +104,7 @@ class CalibrationResult:
                    (f", interval [{mi[0] / 1e9:.4g}, {mi[1] / 1e9:.4g}] GPa" if mi else ""))
         rms = math.sqrt(float(np.mean(self.residuals ** 2)))
         out.append(f"rms residual {rms:.4f} in volume fraction (chi^2 = {self.chi2:.4g})")
-        for o, pred, res in zip(observations, self.predicted, self.residuals):
+        for o, pred, res in zip(self.used, self.predicted, self.residuals):
             out.append(f"  {o.text or f'{o.pressure:g} Pa'}: measured {o.volume_fraction:.4f}, "
                        f"predicted {pred:.4f}, residual {res:+.4f}")
         out.extend(self.notes)
@@ -155,9 +156,21 @@ def _interval(values: np.ndarray, chi2: np.ndarray, limit: float) -> tuple[float
 
 def calibrate(curves: CurveSet, observations: list[Observation], modulus: float, shape: str = "ellipsoid",
               fit_modulus: bool = False, modulus_factor: float = 5.0, grid: int = 400,
-              modulus_grid: int = 161) -> CalibrationResult:
-    """Fit f (and E if ``fit_modulus``) to the observations; see the module docstring."""
+              modulus_grid: int = 161, drop_out_of_range: bool = False) -> CalibrationResult:
+    """Fit f (and E if ``fit_modulus``) to the observations; see the module docstring.
+
+    ``drop_out_of_range``: leave out (with a note) points whose normalised pressure at the
+    nominal modulus lies beyond every stored curve, instead of failing.
+    """
     fs = np.array(curves.frictions(shape))
+    dropped = []
+    if drop_out_of_range:
+        table = _prediction_table(curves, shape, np.array([o.pressure for o in observations]), modulus)
+        ok = np.isfinite(table).any(axis=0)
+        dropped = [o for o, k in zip(observations, ok) if not k]
+        observations = [o for o, k in zip(observations, ok) if k]
+        if not observations:
+            raise InfeasibleError(f"every measured pressure lies beyond the {shape} curves; extend the sweep")
     pressures = np.array([o.pressure for o in observations])
     observed = np.array([o.volume_fraction for o in observations])
     have_sd = all(o.sd is not None for o in observations)
@@ -200,7 +213,7 @@ def calibrate(curves: CurveSet, observations: list[Observation], modulus: float,
     best = float(chi2[j, i])
     k = 2 if fit_modulus else 1
     n = len(observations)
-    notes = []
+    notes = [f"left out {o.text or f'{o.pressure:g} Pa'}: beyond the study curves" for o in dropped]
     if have_sd:
         scale = 1.0
     elif n > k:
@@ -226,6 +239,6 @@ def calibrate(curves: CurveSet, observations: list[Observation], modulus: float,
     predicted = preds[j][i]
     return CalibrationResult(
         friction=float(f_grid[i]), friction_interval=f_int, modulus=float(moduli[j]), modulus_interval=m_int,
-        fitted_modulus=fit_modulus, observed=observed, predicted=predicted, residuals=observed - predicted,
+        fitted_modulus=fit_modulus, used=tuple(observations), observed=observed, predicted=predicted, residuals=observed - predicted,
         chi2=best, scale=scale, notes=tuple(notes),
     )

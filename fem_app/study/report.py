@@ -75,8 +75,8 @@ def _design_section(analysis) -> str:
             parts.append(f"<h3>{kg:.0f} kg/cm<sup>2</sup></h3><p>Not answerable from these curves: {html.escape(str(e))}</p>")
     obs = [Observation(p, vf, None, f"{p / 98066.5:.0f} kg/cm^2") for p, vf in paper.SL20_COMPRESSION]
     try:
-        cal = calibrate(analysis.curves, obs, paper.GRAPHITE_MODULUS, "ellipsoid")
-        lines = "".join(f"<li>{html.escape(x)}</li>" for x in cal.lines(obs))
+        cal = calibrate(analysis.curves, obs, paper.GRAPHITE_MODULUS, "ellipsoid", drop_out_of_range=True)
+        lines = "".join(f"<li>{html.escape(x)}</li>" for x in cal.lines())
         parts.append(f"<h3>Friction calibrated to the SL-20 measurements (E = 4.8 GPa)</h3><ul>{lines}</ul>"
                      "<p>The paper reads f close to 0.1 from the 100 kg/cm<sup>2</sup> point alone.</p>")
     except FemAppError as e:
