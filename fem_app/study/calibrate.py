@@ -160,13 +160,14 @@ def calibrate(curves: CurveSet, observations: list[Observation], modulus: float,
     """Fit f (and E if ``fit_modulus``) to the observations; see the module docstring.
 
     ``drop_out_of_range``: leave out (with a note) points whose normalised pressure at the
-    nominal modulus lies beyond every stored curve, instead of failing.
+    nominal modulus lies beyond any stored curve of the shape (a point only some frictions can
+    predict would confine the fit to those frictions), instead of failing.
     """
     fs = np.array(curves.frictions(shape))
     dropped = []
     if drop_out_of_range:
         table = _prediction_table(curves, shape, np.array([o.pressure for o in observations]), modulus)
-        ok = np.isfinite(table).any(axis=0)
+        ok = np.isfinite(table).all(axis=0)
         dropped = [o for o, k in zip(observations, ok) if not k]
         observations = [o for o, k in zip(observations, ok) if k]
         if not observations:
@@ -213,7 +214,7 @@ def calibrate(curves: CurveSet, observations: list[Observation], modulus: float,
     best = float(chi2[j, i])
     k = 2 if fit_modulus else 1
     n = len(observations)
-    notes = [f"left out {o.text or f'{o.pressure:g} Pa'}: beyond the study curves" for o in dropped]
+    notes = [f"left out {o.text or f'{o.pressure:g} Pa'}: beyond the study curve of at least one friction" for o in dropped]
     if have_sd:
         scale = 1.0
     elif n > k:
@@ -234,6 +235,10 @@ def calibrate(curves: CurveSet, observations: list[Observation], modulus: float,
             notes.append(f"the friction interval reaches the lowest stored friction {fs[0]:g}")
         if f_int[1] >= fs[-1] > fs[0]:
             notes.append(f"the friction interval reaches the highest stored friction {fs[-1]:g}")
+    feasible = np.isfinite(chi2[j])
+    if not feasible.all():
+        notes.append(f"only frictions {f_grid[feasible].min():.4g} to {f_grid[feasible].max():.4g} have curves reaching "
+                     "every measured pressure: the fit is confined to them (extend the sweep)")
     if fit_modulus and (j == 0 or j == len(moduli) - 1):
         notes.append("the best modulus lies at the end of the searched range; widen modulus_factor")
     predicted = preds[j][i]
