@@ -8,41 +8,40 @@ NAME.xdmf + NAME.h5. Runs serial or under ``mpirun -n P`` (only rank 0 prints).
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
-from .. import config as _config
+from ._config_flags import add_config_flags, config_from_args
 
-STAGES = ("pack", "afm", "mesh", "compress", "study")
+CONFIG_TABLES = ("pack", "mesh", "compress", "study", "run")
+
+HELPS = {
+    "element_size": "element size relative to each particle's smallest semi-axis (0.5: ~300 tets/particle)",
+    "shape_tolerance": "particles whose shapes agree within this relative tolerance share one reference mesh",
+    "algorithm": "gmsh 3D algorithm of the reference meshes (delaunay is deterministic, hxt is not)",
+    "grading": "'contacts': mesh each particle on its own, refined towards wall/neighbour contacts",
+    "grading_size": "element size at a contact point, relative to the smallest semi-axis",
+    "grading_radius": "distance over which the size grows back to --element-size, relative",
+    "contact_gap": "a wall/neighbour is a contact if the particle scaled by 1 + CONTACT_GAP would touch it",
+    "shell_element_size": "element size in coatings, relative [default: min(element size, 2 t / c)]",
+    "overlap_tolerance": "relative slack of the overlap and wall tests (touching is accepted)",
+    "xdmf": "also write NAME.xdmf + NAME.h5 for ParaView",
+}
 
 
 def add_parser(subparsers) -> None:
+    from ..mesh.config import MeshConfig
+
     p = subparsers.add_parser(
         "mesh",
         help="tetrahedral multi-body mesh of a packing (gmsh .msh + XDMF)",
-        description="Mesh every particle of a packing as its own tagged body (tag = particle id).",
+        description="Mesh every particle of a packing as its own tagged body (cell and surface tag = particle id). "
+                    "Writes NAME.msh, NAME.json (sidecar) and NAME.xdmf + NAME.h5.",
     )
     p.add_argument("packing", metavar="PACKING.csv", help="packing file written by 'fem-app pack'")
     p.add_argument("-o", "--output", metavar="NAME.msh",
                    help="output mesh (default meshes/<packing name>.msh); NAME.json and NAME.xdmf go next to it")
-    p.add_argument("--config", metavar="FILE.toml", help="configuration file; its [mesh] table is used")
-    p.add_argument("--element-size", type=float, metavar="H",
-                   help="element size relative to each particle's smallest semi-axis (default 0.5: ~300 tets)")
-    p.add_argument("--shape-tolerance", type=float, metavar="TOL",
-                   help="particles whose shapes agree within TOL share one reference mesh (default 0.05)")
-    p.add_argument("--algorithm", choices=("delaunay", "hxt"), help="gmsh 3D algorithm (default delaunay)")
-    p.add_argument("--grading", choices=("none", "contacts"),
-                   help="'contacts': refine each particle towards its wall/neighbour contacts (default none)")
-    p.add_argument("--grading-size", type=float, metavar="HMIN", help="element size at contacts, relative")
-    p.add_argument("--grading-radius", type=float, metavar="R",
-                   help="distance over which the size grows back to H, relative")
-    p.add_argument("--contact-gap", type=float, metavar="G",
-                   help="surfaces closer than this scale factor (1 + G) count as contacts")
-    p.add_argument("--shell-element-size", type=float, metavar="HS", help="element size in coatings, relative")
-    p.add_argument("--overlap-tolerance", type=float, metavar="EPS",
-                   help="overlaps/wall crossings below this relative amount are accepted as touching")
-    p.add_argument("--xdmf", action=argparse.BooleanOptionalAction, default=None,
-                   help="also write NAME.xdmf + NAME.h5 for ParaView (default yes)")
+    p.add_argument("--config", metavar="FILE.toml", help="configuration file; its [mesh] table sets defaults")
+    add_config_flags(p, MeshConfig, HELPS, {})
     p.set_defaults(func=run)
 
 
@@ -50,16 +49,7 @@ def resolve_config(args):
     """The MeshConfig from defaults, the --config file's [mesh] table and the flags, in that order."""
     from ..mesh.config import MeshConfig
 
-    cfg = MeshConfig()
-    if args.config:
-        data = _config.load_toml(args.config)
-        cfg = _config.from_mapping(MeshConfig, _config.section(data, "mesh", STAGES), "mesh")
-    return _config.override(
-        cfg, "mesh", element_size=args.element_size, shape_tolerance=args.shape_tolerance,
-        algorithm=args.algorithm, grading=args.grading, grading_size=args.grading_size,
-        grading_radius=args.grading_radius, contact_gap=args.contact_gap,
-        shell_element_size=args.shell_element_size, overlap_tolerance=args.overlap_tolerance, xdmf=args.xdmf,
-    )
+    return config_from_args(MeshConfig, "mesh", args, CONFIG_TABLES)
 
 
 def run(args) -> int:
