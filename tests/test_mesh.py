@@ -205,3 +205,9 @@ def test_contact_points_of_spheres_and_walls_are_exact():
     R2 = p.rotations[2]
     assert np.allclose(body[2], (np.array([0.5, 0.3, 0.6]) - p.centres[2]) @ R2)
     assert np.allclose(np.linalg.norm(body[0], axis=1), R)
+
+
+def test_hxt_reference_is_valid_too():
+    ref = mesh_reference(np.array(TABLE2_AXES) / TABLE2_AXES[2], size=0.5, algorithm="hxt")
+    q = mesh_quality(ref.x, ref.tets)
+    assert q.inverted == 0 and q.min_dihedral_deg >= 5.0 and 200 <= q.cells <= 450

@@ -99,6 +99,21 @@ def test_load_mesh_serial(written, suffix):
     L = load_mesh(out.with_suffix(suffix), COMM)
     assert np.allclose(L.box, p.box) and list(L.particle_ids) == list(p.ids) and L.shell_offset is None
     _check_loaded(L, side)
+    # geometry and bodies survive the file: one connected body per tag, same volume per particle
+    from fem_app.mesh.quality import body_labels, region_volumes
+    from fem_app.mesh.replicate import build_mesh
+
+    msh = L.mesh
+    tets = msh.geometry.dofmap.array.reshape(-1, 4)
+    nbody, lab = body_labels(tets, len(msh.geometry.x))
+    tag = np.empty(len(tets), np.int64)
+    tag[L.cell_tags.indices] = L.cell_tags.values
+    assert nbody == p.count and all(len(np.unique(tag[lab == b])) == 1 for b in range(nbody))
+    d = build_mesh(p, MeshConfig())
+    expected = region_volumes(d.x, d.tets, d.cell_tags)
+    got = region_volumes(msh.geometry.x, tets, tag)
+    assert got.keys() == expected.keys()
+    assert np.allclose(list(got.values()), list(expected.values()), rtol=1e-12)
 
 
 @pytest.mark.parametrize("suffix", [".msh", ".xdmf"])
