@@ -82,3 +82,16 @@ def test_vtu_export_has_surfaces_and_ids(tmp_path):
     Q = p.shape_matrices(outer=False)[0]
     assert np.allclose(np.einsum("ni,ij,nj->n", x, np.linalg.inv(Q), x), 1.0)
     assert not list(tmp_path.glob(".*tmp*"))  # no temporary left behind
+
+
+def test_atomic_write_has_normal_permissions(tmp_path):
+    import os
+    import stat
+
+    from fem_app.fileio import write_text_atomic
+
+    f = tmp_path / "x.txt"
+    write_text_atomic(f, "hi\n")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE(f.stat().st_mode) == 0o666 & ~mask

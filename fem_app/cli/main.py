@@ -15,7 +15,7 @@ import sys
 from .. import __version__
 from ..errors import FemAppError
 
-SUBCOMMANDS = ("pack", "afm", "mesh", "compress")
+SUBCOMMANDS = ("pack", "afm", "mesh", "compress", "study")
 
 
 def build_parser() -> argparse.ArgumentParser:
