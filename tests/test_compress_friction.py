@@ -83,7 +83,9 @@ def test_newton_quadratic_at_end_of_step(block):
 @pytest.mark.parametrize("theta", [0, 1])
 def test_contact_jacobian_matches_finite_differences(block, theta):
     """J(u) w against central differences of R at a state with sticking and sliding points."""
-    problem, solver = make_problem(block, 0.03, nitsche_theta=theta, linear_solver="mumps")
+    # the symmetric variant needs a larger gamma0 to be stable (it fails to converge at 10)
+    gamma0 = 50.0 if theta == 1 else 10.0
+    problem, solver = make_problem(block, 0.03, nitsche_theta=theta, nitsche_gamma0=gamma0, linear_solver="mumps")
     state = run(problem, solver)[0].state  # first step: part of the bottom slides
     problem.set_load(state.t, min(1.0, state.t + 0.3))  # move the plate on: contact residual nonzero
     rng = np.random.default_rng(1)

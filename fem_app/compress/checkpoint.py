@@ -1,8 +1,9 @@
 """Checkpoint and resume: the last converged step's displacement, stepping state and history.
 
-``checkpoint.npz`` (written atomically by rank 0) holds the reference coordinates and
-values of every displacement dof block (gathered from all ranks), the stepping state
-(step, t, dt) and the history rows as JSON. On resume every rank matches its own dofs
+``checkpoint.npz`` (written atomically by rank 0) holds the reference coordinates of
+every displacement dof block with its displacement and last step increment (gathered
+from all ranks), the stepping state (step, t, dt, last step, regularisation boost) and the history rows as
+JSON. On resume every rank matches its own dofs
 (owned and ghost) to the stored coordinates with a k-d tree, so the number of MPI ranks
 may differ from the interrupted run. The mesh must be the same: every dof has to find a
 stored dof at distance zero (to 1e-12 of the box size), else resuming is refused.
@@ -27,7 +28,7 @@ def save(outdir, problem, state: StepState, rows: list[dict]) -> None:
     V = problem.V
     nl = V.dofmap.index_map.size_local
     x = V.tabulate_dof_coordinates()[:nl]
-    vals = problem.u.x.array.reshape(-1, 3)[:nl]
+    vals = np.hstack([problem.u.x.array.reshape(-1, 3)[:nl], problem.du_last.x.array.reshape(-1, 3)[:nl]])
     xs = problem.comm.gather(x, root=0)
     vs = problem.comm.gather(vals, root=0)
     if problem.comm.rank == 0:
@@ -37,7 +38,7 @@ def save(outdir, problem, state: StepState, rows: list[dict]) -> None:
                     f,
                     coords=np.concatenate(xs),
                     values=np.concatenate(vs),
-                    state=np.array([state.step, state.t, state.dt]),
+                    state=np.array([state.step, state.t, state.dt, state.last_step, state.boost]),
                     history=np.array(json.dumps(rows)),
                 )
     problem.comm.barrier()
@@ -55,8 +56,10 @@ def load(outdir, problem) -> tuple[StepState, list[dict]]:
     bad = problem.comm.allreduce(int(np.sum(dist > tol)))
     if bad:
         raise InputFileError(f"cannot resume: the checkpoint in '{outdir}' belongs to a different mesh; start a new run")
-    problem.u.x.array[:] = values[idx].ravel()
+    problem.u.x.array[:] = values[idx, :3].ravel()
+    problem.du_last.x.array[:] = values[idx, 3:].ravel()
     problem.u_prev.x.array[:] = problem.u.x.array
-    state = StepState(step=int(st[0]), t=float(st[1]), dt=float(st[2]))
+    state = StepState(step=int(st[0]), t=float(st[1]), dt=float(st[2]), last_step=float(st[3]), boost=float(st[4]))
+    problem.reg_scale.value = state.boost
     problem.set_load(state.t, state.t)
     return state, json.loads(hist)

@@ -30,7 +30,7 @@ class CompressConfig:
     friction: float = 0.0
     side_wall_friction: float | None = None
     plate_friction: float | None = None
-    nitsche_gamma0: float = 50.0
+    nitsche_gamma0: float = 10.0
     nitsche_theta: int = 0
     contact_quadrature_degree: int = 4
     # floating-body regularisation c = alpha E / L^2 on the step increment

@@ -57,12 +57,12 @@ class Material:
     shell_poisson_ratio: float | None = None
 
     def region_values(self, tags: np.ndarray, shell_offset: int | None) -> tuple[np.ndarray, np.ndarray]:
-        """E and nu for each region tag; tags >= shell_offset are shells."""
+        """E and nu for each region tag; tags > shell_offset are shells (id + shell_offset)."""
         tags = np.asarray(tags)
         E = np.full(tags.shape, self.youngs_modulus)
         nu = np.full(tags.shape, self.poisson_ratio)
         if shell_offset is not None:
-            shell = tags >= shell_offset
+            shell = tags > shell_offset
             if self.shell_youngs_modulus is not None:
                 E[shell] = self.shell_youngs_modulus
             if self.shell_poisson_ratio is not None:

@@ -12,7 +12,8 @@ with F = I + grad u, P = d psi/dF (:mod:`.materials`), the Nitsche contact terms
     c = alpha E_b / L_b^2,
 
 where L_b = (6 V_b / pi)^(1/3) is the equivalent diameter of particle b and u_prev the
-last converged load step. c acts only on the step increment, so it does not accumulate
+last converged load step (the load stepper may boost c temporarily, see
+:mod:`.stepping`). c acts only on the step increment, so it does not accumulate
 over the loading; its work int c |u - u_prev|^2 dX is logged against the strain energy
 int psi dX. It makes the Jacobian non-singular for particles that touch nothing.
 
@@ -45,11 +46,10 @@ class CompressionProblem:
     """Forms, functions and derived quantities of one compression run.
 
     ``mesh, cell_tags, facet_tags, box`` are the mesh stage's objects (cell tag = particle
-    id, shells id + ``shell_offset``); ``frictions`` overrides the per-plane Coulomb
-    coefficients (keys bottom, plate, x0, x1, y0, y1).
+    id, shells id + ``shell_offset``).
     """
 
-    def __init__(self, mesh, cell_tags, facet_tags, box, cfg: CompressConfig, shell_offset=None, frictions=None):
+    def __init__(self, mesh, cell_tags, facet_tags, box, cfg: CompressConfig, shell_offset=None):
         self.mesh, self.cell_tags, self.facet_tags = mesh, cell_tags, facet_tags
         self.box = np.asarray(box, float).reshape(3)
         self.cfg = cfg
@@ -61,8 +61,10 @@ class CompressionProblem:
         self.V = _dolfinx.vector_function_space(mesh, cfg.degree)
         self.u = fem.Function(self.V, name="u")
         self.u_prev = fem.Function(self.V, name="u_prev")
+        self.du_last = fem.Function(self.V, name="du_last")  # increment of the last converged step
         self.Q0 = fem.FunctionSpace(mesh, ("DG", 0))
         self.S1 = fem.FunctionSpace(mesh, ("Lagrange", 1))
+        self.reg_scale = fem.Constant(mesh, 1.0)  # adaptive boost of the regularisation (stepping)
         self._setup_regions()
         self._setup_plate()
         self._setup_forms()
@@ -78,7 +80,7 @@ class CompressionProblem:
             raise InputFileError("mesh has cells without a region tag; re-run the mesh stage")
         pid = tags.copy()
         if self.shell_offset is not None:
-            pid = np.where(tags >= self.shell_offset, tags - self.shell_offset, tags)
+            pid = np.where(tags > self.shell_offset, tags - self.shell_offset, tags)
         # particle equivalent diameters from the owned cell volumes
         ids = np.unique(np.concatenate(self.comm.allgather(np.unique(pid[:nloc]))))
         slot = np.searchsorted(ids, pid[:nloc])
@@ -143,6 +145,15 @@ class CompressionProblem:
         self.plate.point.value[:] = np.array([0.0, 0.0, self.box[2]]) + t * self.plate_motion
         self.plate.increment.value[:] = (t - t_prev) * self.plate_motion
 
+    def initial_guess(self, scale: float) -> None:
+        """u = u_prev + scale * (last converged increment): linear extrapolation in the load."""
+        self.u.x.array[:] = self.u_prev.x.array + scale * self.du_last.x.array
+
+    def commit_step(self) -> None:
+        """Accept the current u as converged: remember its increment, then u_prev = u."""
+        self.du_last.x.array[:] = self.u.x.array - self.u_prev.x.array
+        self.u_prev.x.array[:] = self.u.x.array
+
     # -- forms --------------------------------------------------------------
     def _setup_forms(self):
         cfg, msh, u = self.cfg, self.mesh, self.u
@@ -158,11 +169,12 @@ class CompressionProblem:
         ds_c = ufl.ds(domain=msh, metadata={"quadrature_degree": cfg.contact_quadrature_degree})
         N = ufl.FacetNormal(msh)
         h = ufl.CellDiameter(msh)
-        gamma = cfg.nitsche_gamma0 * self.E / h
+        gamma = fem.Constant(msh, cfg.nitsche_gamma0) * self.E / h  # a Constant: no recompilation per value
         du_step = u - self.u_prev
-        R = ufl.inner(P, ufl.grad(v)) * dx_b + self.reg_coeff * ufl.inner(du_step, v) * dx_m
+        c = self.reg_scale * self.reg_coeff
+        R = ufl.inner(P, ufl.grad(v)) * dx_b + c * ufl.inner(du_step, v) * dx_m
         self.contacts = [
-            nitsche_plane_contact(pl, u, self.u_prev, v, P, N, gamma, cfg.nitsche_theta, 1e-12 * cfg.youngs_modulus)
+            nitsche_plane_contact(pl, u, self.u_prev, v, P, N, gamma, cfg.nitsche_theta, 1e-12 * self.E)
             for pl in self.planes
         ]
         for ct in self.contacts:
@@ -177,8 +189,8 @@ class CompressionProblem:
             for ct in self.contacts
         }
         self.strain_energy_form = fem.form(psi * dx_b)
-        self.reg_work_form = fem.form(self.reg_coeff * ufl.inner(du_step, du_step) * dx_m)
-        self.reg_force_form = [fem.form(self.reg_coeff * du_step[i] * dx_m) for i in range(d)]
+        self.reg_work_form = fem.form(c * ufl.inner(du_step, du_step) * dx_m)
+        self.reg_force_form = [fem.form(c * du_step[i] * dx_m) for i in range(d)]
         self.volume_form = fem.form(ufl.det(F) * dx_b)
         w = ufl.TestFunction(self.S1)
         self.pressure_node_forms = {ct.plane.name: fem.form(ct.pressure * w * ds_c) for ct in self.contacts}

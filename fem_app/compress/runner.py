@@ -37,10 +37,12 @@ def run_compression(
     """
     wall0 = time.perf_counter()
     problem = CompressionProblem(mesh, cell_tags, facet_tags, box, cfg, shell_offset=shell_offset)
+    if resume:
+        state, rows = checkpoint.load(outdir, problem)  # before any output is touched
     solver = NewtonSolver(problem, contributions)
     out = RunOutputs(outdir, problem, resume=resume, progress=progress)
     if resume:
-        state, out.rows = checkpoint.load(outdir, problem)
+        out.rows = rows
         out.write_history()
         out.say(f"resumed at step {state.step}, load {state.t:.6g}")
     else:

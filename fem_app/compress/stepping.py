@@ -1,8 +1,13 @@
 """Adaptive load stepping in the plate-motion parameter t in [0, 1].
 
-Each step moves the plate from t to t + dt and solves with Newton from the last
-converged state. A step that fails (SNES diverged, or an element inverted, det F <= 0)
-is undone and retried with dt / 2; after a step that needed at most
+Each step moves the plate from t to t + dt and solves with Newton, starting from the
+last converged state plus the last step's increment scaled to the new step size (a
+linear extrapolation: a floating particle pushed by the plate then starts exactly right). A step that fails (SNES diverged, or an element inverted, det F <= 0)
+is undone and retried with dt / 2 and, as Abaqus' adaptive stabilisation does, with
+the regularisation coefficient doubled (a snap-through, e.g. a tilted frictionless
+particle rotating flat, needs damping rather than a smaller step; at most
+``2**MAX_BOOST_DOUBLINGS``); the boost halves again after every step that converged without a cut. The
+regularisation work of every step is logged, so the boost is visible. After a step that needed at most
 ``easy_iterations`` Newton iterations dt grows by ``grow_factor`` (capped at
 ``max_step``). When dt would fall below ``min_step`` the run stops with
 :class:`StepTooSmall`, leaving the outputs of every converged step in place.
@@ -13,6 +18,9 @@ from __future__ import annotations
 import dataclasses
 
 from ..errors import InfeasibleError
+
+
+MAX_BOOST_DOUBLINGS = 10
 
 
 class StepTooSmall(InfeasibleError):
@@ -26,6 +34,8 @@ class StepState:
     step: int = 0
     t: float = 0.0
     dt: float = 0.05
+    last_step: float = 0.0  # size of the last converged step (scales the extrapolated guess)
+    boost: float = 1.0  # multiplier of the regularisation coefficient
 
 
 @dataclasses.dataclass
@@ -45,10 +55,12 @@ def advance(problem, solver, state: StepState, log=print) -> StepResult:
     cfg = problem.cfg
     dt = min(state.dt, 1.0 - state.t)
     cuts = 0
+    boost = state.boost
     while True:
+        problem.reg_scale.value = boost
         t_new = 1.0 if state.t + dt >= 1.0 - 1e-12 else state.t + dt
         problem.set_load(state.t, t_new)
-        problem.u.x.array[:] = problem.u_prev.x.array
+        problem.initial_guess(dt / state.last_step if state.last_step > 0 else 0.0)
         ok, its, hist = solver.solve()
         if ok and problem.min_det_F() <= 0:
             ok = False
@@ -57,9 +69,14 @@ def advance(problem, solver, state: StepState, log=print) -> StepResult:
         problem.u.x.array[:] = problem.u_prev.x.array
         cuts += 1
         dt = dt / 2
-        log(f"step {state.step + 1}: no convergence (SNES reason {solver.snes.getConvergedReason()}), cut step to {dt:.3g}")
+        boost = min(2.0 * boost, 2.0**MAX_BOOST_DOUBLINGS)
+        log(
+            f"step {state.step + 1}: no convergence (SNES reason {solver.snes.getConvergedReason()}), "
+            f"cut step to {dt:.3g}, regularisation x{boost:g}; residuals {' '.join(f'{r:.2e}' for r in hist)}"
+        )
         if dt < cfg.min_step:
             problem.set_load(state.t, state.t)
+            problem.reg_scale.value = state.boost
             raise StepTooSmall(
                 f"load step fell below min_step = {cfg.min_step:g} at plate displacement "
                 f"{state.t * problem.travel:.6g} (step {state.step}); outputs up to that step are valid; "
@@ -69,8 +86,8 @@ def advance(problem, solver, state: StepState, log=print) -> StepResult:
     work = problem.assemble_scalar(problem.reg_work_form)
     reg_force = [problem.assemble_scalar(f) for f in problem.reg_force_form]
     forces = problem.plane_forces()
-    problem.u_prev.x.array[:] = problem.u.x.array
+    problem.commit_step()
     grow = cfg.grow_factor if (its <= cfg.easy_iterations and cuts == 0) else 1.0
     new_dt = min(max(taken, dt) * grow, cfg.max_step)
-    new_state = StepState(step=state.step + 1, t=t_new, dt=new_dt)
+    new_state = StepState(step=state.step + 1, t=t_new, dt=new_dt, last_step=taken, boost=boost if cuts else max(1.0, boost / 2))
     return StepResult(new_state, its, [float(r) for r in hist], taken, cuts, work, reg_force, forces)

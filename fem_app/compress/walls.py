@@ -82,7 +82,7 @@ def nitsche_plane_contact(plane, u, u_prev, v, P, N, gamma, theta, q_floor):
         s = Pt * (u - u_prev - plane.increment)
         q = gamma * s - Pt * T
         qnorm = ufl.sqrt(ufl.dot(q, q) + q_floor**2)
-        fp = plane.friction * p
+        fp = fem.Constant(u.function_space.mesh, float(plane.friction)) * p
         tau = ufl.conditional(ufl.le(qnorm, fp), q, fp * q / qnorm)
         Lam = p * n + tau
         residual = ufl.dot(Lam, v)

@@ -1,0 +1,169 @@
+"""Two identical elastic spheres stacked between rigid planes: the Hertz verification case.
+
+Sphere 1 (centre (2R, 2R, R)) rests on the bottom z = 0; sphere 2, its mirror image
+(centre (2R, 2R, 3R)), touches it at z = 2R and the plate at z = 4R. The plate moves
+down by D. Hertz (Johnson, Contact Mechanics, 1985, eq. 4.23) for a contact of
+effective radius R_e and modulus E*: F = 4/3 E* sqrt(R_e) delta^(3/2). Sphere-plane:
+R_e = R, E* = E/(1 - nu^2); sphere-sphere: R_e = R/2, E* = E/(2 (1 - nu^2)). The same
+force F crosses all three contacts, so
+
+    D = 2 delta_plane + delta_ss = 4 (9 F^2 / (16 E_p*^2 R))^(1/3),   delta_ss = D / 2,
+
+with E_p* = E/(1 - nu^2) (the sphere-sphere approach is twice a plane approach).
+The solve uses the compress stage's problem (bulk and rigid planes by Nitsche in UFL)
+with :class:`~.particle_contact.ParticleContact` added, driven by a plain Newton loop
+(MUMPS LU, backtracking) written here so that each load step can be repeated with a
+fresh search until the contact projection stops moving.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from mpi4py import MPI
+
+from ..config import CompressConfig
+from ..problem import CompressionProblem
+from .meshes import join_bodies, place, sphere_body
+from .particle_contact import ParticleContact
+
+
+def hertz_stack_force(D, E, nu, R):
+    """Force of the two-sphere stack at total plate travel D (module docstring)."""
+    Ep = E / (1.0 - nu**2)
+    return Ep * np.sqrt(R) * (np.asarray(D, float) / (4.0 * (9.0 / 16.0) ** (1.0 / 3.0))) ** 1.5
+
+
+def two_sphere_mesh(comm, R, h_bulk, h_pole, grade, swap=False):
+    """(mesh, cell_tags, facet_tags): the stack of the module docstring; ``swap`` gives the upper sphere id 1."""
+    body = sphere_body(R, h_bulk, h_pole, grade)
+    lower = place(body, (2 * R, 2 * R, R))
+    upper = place(body, (2 * R, 2 * R, 3 * R), mirror_z=True)
+    return join_bodies(comm, [upper, lower] if swap else [lower, upper])
+
+
+class _Newton:
+    """Plain Newton (MUMPS LU, backtracking on the residual norm) on the problem's forms plus the contact."""
+
+    def __init__(self, problem, contact, atol, rtol=1e-10, max_it=40):
+        from dolfinx.fem.petsc import create_vector
+        from petsc4py import PETSc
+
+        self.problem, self.contact, self.atol, self.rtol, self.max_it = problem, contact, atol, rtol, max_it
+        self.b = create_vector(problem.residual_form)
+        self.du = self.b.copy()
+        self.A = None
+        self.ksp = PETSc.KSP().create(problem.comm)
+        self.ksp.setType("preonly")
+        self.ksp.getPC().setType("lu")
+        self.ksp.getPC().setFactorSolverType("mumps")
+
+    def residual(self) -> float:
+        from dolfinx.fem.petsc import assemble_vector
+        from petsc4py import PETSc
+
+        p, u = self.problem, self.problem.u
+        u.x.scatter_forward()
+        with self.b.localForm() as bl:
+            bl.set(0.0)
+            self.contact.add_residual(bl.array, u, p.u_prev)
+        assemble_vector(self.b, p.residual_form)
+        self.b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        return self.b.norm()
+
+    def jacobian(self):
+        from dolfinx.fem.petsc import assemble_matrix
+        from petsc4py import PETSc
+
+        p = self.problem
+        if self.A is None or self.contact.pattern_changed:
+            if self.A is not None:
+                self.A.destroy()
+            self.A = self.contact.create_matrix(p.jacobian_form)
+        self.A.zeroEntries()
+        self.contact.add_jacobian(self.A, p.u, p.u_prev)
+        self.A.assemble(PETSc.Mat.AssemblyType.FLUSH)
+        assemble_matrix(self.A, p.jacobian_form)
+        self.A.assemble()
+        self.ksp.setOperators(self.A)
+
+    def solve(self):
+        """Newton from the current u; returns (converged, residual history)."""
+        u = self.problem.u
+        hist = [self.residual()]
+        while len(hist) <= self.max_it:
+            if hist[-1] <= self.atol or hist[-1] <= self.rtol * hist[0]:
+                return True, hist
+            self.jacobian()
+            self.ksp.solve(self.b, self.du)
+            u0 = u.x.array.copy()
+            n = len(u0)
+            step, r = 1.0, np.inf
+            for _ in range(8):
+                u.x.array[:] = u0 - step * self.du.array_r[:n] if len(self.du.array_r) >= n else u0
+                u.x.scatter_forward()
+                r = self.residual() if self.problem.min_det_F() > 0 else np.inf
+                if r < hist[-1]:
+                    break
+                step *= 0.5
+            hist.append(r)
+        return False, hist
+
+    def destroy(self):
+        self.ksp.destroy()
+        self.b.destroy()
+        self.du.destroy()
+        if self.A is not None:
+            self.A.destroy()
+
+
+def squeeze_two_spheres(comm, R=1.0, E=1.0e3, nu=0.3, travel=0.04, steps=4, h_bulk=0.4, h_pole=0.03, grade=0.15,
+                        friction=0.3, gamma0=50.0, swap=False, max_passes=6, tol=1e-3, regularisation=1e-4, plane_friction=None):
+    """Run the stack; returns a dict of per-step travel, plate/bottom/sphere-sphere forces, Newton data.
+
+    Load steps t_k = (k/steps)^2 (small first steps while the contact areas open). Each step:
+    search at the predicted state, Newton with the projection frozen, re-search; repeated
+    until the projections move by less than tol x the smallest cell diameter.
+    """
+    msh, ct, ft = two_sphere_mesh(comm, R, h_bulk, h_pole, grade, swap)
+    cfg = CompressConfig(youngs_modulus=E, poisson_ratio=nu, plate_travel=travel,
+                         friction=friction if plane_friction is None else plane_friction,
+                         side_wall_friction=0.0, nitsche_gamma0=gamma0, regularisation=regularisation)
+    problem = CompressionProblem(msh, ct, ft, (4 * R, 4 * R, 4 * R), cfg)
+    pc = ParticleContact.from_problem(problem, friction=friction)
+    newton = _Newton(problem, pc, atol=1e-9 * E * R**2)
+    h_min = comm.allreduce(float(pc.local.diameter().min()) if pc.local.size else np.inf, op=MPI.MIN)
+    out = dict(travel=[], plate=[], bottom=[], sphere=[], passes=[], residuals=[], penetration=[], points=[],
+               tets=msh.topology.index_map(3).size_global, h_pole=h_pole)
+    t_prev = 0.0
+    du_last, t_last = np.zeros_like(problem.u.x.array), 0.0
+    for k in range(1, steps + 1):
+        t = (k / steps) ** 2
+        problem.set_load(t_prev, t)
+        if t_last > 0:
+            problem.u.x.array[:] = problem.u_prev.x.array + (t - t_prev) / t_last * du_last
+        pc.search(problem.u, problem.u_prev)
+        hists = []
+        for passes in range(1, max_passes + 1):
+            ok, hist = newton.solve()
+            hists.append([float(r) for r in hist])
+            if not ok:
+                raise RuntimeError(f"two-sphere stack: Newton failed at step {k} pass {passes}: {hist}")
+            rep = pc.search(problem.u, problem.u_prev)
+            if rep.moved < tol * h_min and not pc.pattern_changed:
+                break
+        forces = problem.plane_forces()
+        d = pc.diagnostics(problem.u, problem.u_prev)
+        out["travel"].append(t * travel)
+        out["plate"].append(float(forces["plate"][3]))
+        out["bottom"].append(float(forces["bottom"][3]))
+        out["sphere"].append(float(d["normal_force"]))
+        out["penetration"].append(float(d["max_penetration"]))
+        out["points"].append(int(d["stick"] + d["slip"]))
+        out["passes"].append(passes)
+        out["residuals"].append(hists)
+        du_last, t_last = problem.u.x.array - problem.u_prev.x.array, t - t_prev
+        problem.u_prev.x.array[:] = problem.u.x.array
+        t_prev = t
+    newton.destroy()
+    out["hertz"] = [float(hertz_stack_force(D, E, nu, R)) for D in out["travel"]]
+    return out
