@@ -1,0 +1,84 @@
+"""``fem-app compress``: a run from a mesh-stage mesh, flags over config keys, bad input."""
+
+import json
+
+import pytest
+
+from fem_app.cli.main import main
+from fem_app.compress.outputs import read_history
+from fem_app.mesh.lattice import lattice_packing
+from fem_app.mesh.pipeline import mesh_packing
+
+R = 0.05  # a sphere of radius R, 0.0025 from every wall (lattice spacing 1.05)
+
+
+@pytest.fixture(scope="module")
+def sphere_mesh(tmp_path_factory):
+    path = tmp_path_factory.mktemp("mesh") / "sphere.msh"
+    mesh_packing(lattice_packing(1, axes=(R, R, R), seed=1), path)
+    return path
+
+
+def test_cli_run_with_config_and_flags(sphere_mesh, tmp_path, capsys):
+    cfg = tmp_path / "run.toml"
+    cfg.write_text("[compress]\nplate_travel = 0.008\nsteps = 2\nyoungs_modulus = 500.0\n")
+    out = tmp_path / "res"
+    rc = main(["compress", str(sphere_mesh), "--config", str(cfg), "-o", str(out),
+               "--youngs-modulus", "2000", "--friction", "0.2", "--steps", "3"])
+    assert rc == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "completed"
+    c = summary["config"]
+    assert c["youngs_modulus"] == 2000.0 and c["friction"] == 0.2 and c["steps"] == 3  # flags win
+    assert c["plate_travel"] == 0.008  # from the file
+    rows = read_history(out / "history.csv")
+    assert rows[-1]["plate_displacement"] == pytest.approx(0.008)
+    assert rows[-1]["plate_force"] > 0 and rows[-1]["bottom_force"] > 0
+    printed = capsys.readouterr().out
+    assert "step" in printed and "F_plate" in printed and "completed" in printed
+
+
+BAD = [
+    (["--plate-travel", "0.01", "--friction", "-0.1"], "compress.friction"),
+    (["--plate-travel", "0.01", "--youngs-modulus", "0"], "compress.youngs_modulus"),
+    (["--plate-travel", "0.01", "--poisson-ratio", "0.5"], "compress.poisson_ratio"),
+    (["--plate-travel", "0.01", "--poisson-ratio", "-1"], "compress.poisson_ratio"),
+    (["--plate-travel", "0.2"], "inverting elements"),
+    (["--final-volume-fraction", "0.01"], "below the initial volume fraction"),
+    ([], "no plate motion"),
+]
+
+
+@pytest.mark.parametrize("flags, message", BAD)
+def test_bad_input_one_line_exit_2_nothing_written(sphere_mesh, tmp_path, capsys, flags, message):
+    out = tmp_path / "res"
+    assert main(["compress", str(sphere_mesh), "-o", str(out), *flags]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("fem-app: error:") and message in err and "\n" not in err
+    assert not out.exists()
+
+
+def test_unknown_config_key(sphere_mesh, tmp_path, capsys):
+    cfg = tmp_path / "run.toml"
+    cfg.write_text("[compress]\nplate_travel = 0.004\nyoung = 3.0\n")
+    assert main(["compress", str(sphere_mesh), "--config", str(cfg), "-o", str(tmp_path / "res")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown key 'compress.young'" in err
+    assert not (tmp_path / "res").exists()
+
+
+def test_missing_and_malformed_mesh(tmp_path, capsys):
+    assert main(["compress", str(tmp_path / "none.msh"), "-o", str(tmp_path / "a"), "--plate-travel", "0.1"]) == 2
+    assert "not found" in capsys.readouterr().err
+    bad = tmp_path / "bad.msh"
+    bad.write_text("this is not a mesh\n")
+    assert main(["compress", str(bad), "-o", str(tmp_path / "b"), "--plate-travel", "0.1"]) == 2
+    assert "fem-app: error:" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_resume_without_checkpoint(sphere_mesh, tmp_path, capsys):
+    out = tmp_path / "res"
+    assert main(["compress", str(sphere_mesh), "-o", str(out), "--plate-travel", "0.004", "--resume"]) == 2
+    assert "no checkpoint.npz" in capsys.readouterr().err
+    assert not out.exists()
