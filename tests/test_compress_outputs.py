@@ -103,3 +103,38 @@ def test_clean_stop_at_minimum_step(block, tmp_path):
     assert data["status"] == "stopped" and "min_step" in data["message"]
     _, names = xdmf_times_and_arrays(tmp_path / "fields.xdmf")
     assert "u" in names
+
+
+PARAVIEW_SCRIPT = """
+import sys
+from paraview import simple
+r = simple.XDMFReader(FileNames=[sys.argv[1]])
+r.UpdatePipelineInformation()
+times = list(r.TimestepValues)
+r.UpdatePipeline(time=times[-1])
+print(times)
+print(sorted(r.PointData.keys()))
+print(sorted(r.CellData.keys()))
+print(r.CellData["von_Mises"].GetRange()[1])
+"""
+
+
+def test_paraview_reads_fields(block, tmp_path):
+    """ParaView's own XDMF reader finds the time steps and arrays (needs Debian's python3-paraview)."""
+    import subprocess
+    import sys
+
+    if subprocess.run([sys.executable, "-c", "import paraview.simple"], capture_output=True).returncode:
+        pytest.skip("ParaView's Python modules (Debian python3-paraview) are not installed")
+    run(block, tmp_path)
+    script = tmp_path / "read.py"
+    script.write_text(PARAVIEW_SCRIPT)
+    res = subprocess.run([sys.executable, str(script), str(tmp_path / "fields.xdmf")],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    times, points, cells, vm_max = res.stdout.strip().splitlines()[-4:]
+    rows = read_history(tmp_path / "history.csv")
+    assert eval(times) == pytest.approx([r["load"] for r in rows])
+    assert eval(points) == ["contact_pressure", "u"]
+    assert eval(cells) == ["particle_id", "von_Mises"]
+    assert float(vm_max) == pytest.approx(rows[-1]["max_von_mises"], rel=1e-6)  # ParaView reports float32 ranges
