@@ -1,0 +1,171 @@
+"""Particle-particle contact terms on two blocks: Jacobian by finite differences, symmetry, PETSc pattern."""
+
+import numpy as np
+import pytest
+import ufl
+from dolfinx import fem
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from fem_app import _dolfinx
+from fem_app.compress.contact import ParticleContact
+from fem_app.compress.contact.meshes import box_body, join_bodies, place
+
+E, NU = 1.0e3, 0.3
+
+
+def _two_blocks(swap=False, n=3):
+    b = box_body(n)
+    lower, upper = place(b), place(b, (0.2, 0.1, 1.02))
+    return join_bodies(MPI.COMM_SELF, [upper, lower] if swap else [lower, upper])
+
+
+def _field(V, slide=0.002, press=0.03, graded=False):
+    """A displacement field defined by the reference coordinates: the upper block pressed and slid."""
+    x = V.tabulate_dof_coordinates()
+    u = fem.Function(V)
+    a = u.x.array.reshape(-1, 3)
+    a[:, 0] = 2e-3 * np.sin(2 * x[:, 1] + x[:, 2])
+    a[:, 1] = 1e-3 * np.cos(3 * x[:, 0])
+    a[:, 2] = 1e-3 * np.sin(x[:, 0] * x[:, 1])
+    top = x[:, 2] > 1.01
+    a[top, 2] -= press
+    a[top, 0] += slide * (2.0 * (x[top, 1] - 0.1) if graded else 1.0)
+    return u
+
+
+def _residual(pc, V, arr, up):
+    w = fem.Function(V)
+    w.x.array[:] = arr
+    b = np.zeros_like(arr)
+    pc.add_residual(b, w, up)
+    return b
+
+
+@pytest.mark.parametrize("friction, state", [(0.0, "frictionless"), (0.07, "mixed"), (5.0, "stick"), (0.02, "slip")])
+def test_jacobian_matches_finite_differences(friction, state):
+    msh, ct, ft = _two_blocks()
+    V = fem.VectorFunctionSpace(msh, ("Lagrange", 1))
+    u, up = _field(V, graded=state == "mixed"), fem.Function(V)
+    pc = ParticleContact(msh, ct, ft, V, E, NU, friction=friction, gamma0=50.0)
+    pc.search(u, up)
+    d = pc.diagnostics(u, up)
+    if state == "stick":
+        assert d["stick"] > 0 and d["slip"] == 0
+    elif state == "slip":
+        assert d["slip"] > 0 and d["stick"] == 0
+    elif state == "mixed":
+        assert d["slip"] > 0 and d["stick"] > 0
+    J = fem.form(ufl.inner(ufl.TrialFunction(V), ufl.TestFunction(V)) * ufl.dx)
+    A = pc.create_matrix(J)
+    A.zeroEntries()
+    pc.add_jacobian(A, u, up)
+    A.assemble()
+    rng = np.random.default_rng(0)
+    w = rng.standard_normal(u.x.array.shape)
+    wv, Aw = A.createVecRight(), A.createVecLeft()
+    wv.array[:] = w
+    A.mult(wv, Aw)
+    eps = 1e-7
+    fd = (_residual(pc, V, u.x.array + eps * w, up) - _residual(pc, V, u.x.array - eps * w, up)) / (2 * eps)
+    assert np.linalg.norm(fd) > 1.0
+    assert np.linalg.norm(fd - Aw.array) <= 1e-6 * np.linalg.norm(fd)
+
+
+def test_residual_balances_linear_momentum():
+    msh, ct, ft = _two_blocks()
+    V = fem.VectorFunctionSpace(msh, ("Lagrange", 1))
+    u, up = _field(V), fem.Function(V)
+    pc = ParticleContact(msh, ct, ft, V, E, NU, friction=0.3)
+    pc.search(u, up)
+    b = _residual(pc, V, u.x.array, up).reshape(-1, 3)
+    x = V.tabulate_dof_coordinates()
+    top = x[:, 2] > 1.01
+    f_top = b[top].sum(axis=0)
+    assert f_top[2] < -1.0  # the contact pushes the upper block up (residual = -external force)
+    assert np.allclose(b.sum(axis=0), 0.0, atol=1e-10 * np.abs(f_top).max())
+    # the force pushing the blocks apart equals the reported normal force (flat contact, n = -e_z)
+    assert np.isclose(-f_top[2], pc.diagnostics(u, up)["normal_force"], rtol=1e-2)
+
+
+@pytest.mark.parametrize("friction", [0.0, 0.3])
+def test_swapping_the_bodies_changes_nothing(friction):
+    """Unbiased formulation: exchanging the bodies' order and ids gives the same nodal forces."""
+    out = []
+    for swap in (False, True):
+        msh, ct, ft = _two_blocks(swap)
+        V = fem.VectorFunctionSpace(msh, ("Lagrange", 1))
+        u, up = _field(V), fem.Function(V)
+        pc = ParticleContact(msh, ct, ft, V, E, NU, friction=friction)
+        pc.search(u, up)
+        b = _residual(pc, V, u.x.array, up).reshape(-1, 3)
+        x = V.tabulate_dof_coordinates()
+        order = np.lexsort(x.T)
+        d = pc.diagnostics(u, up)
+        out.append((x[order], b[order], d))
+    assert np.allclose(out[0][0], out[1][0])
+    scale = np.abs(out[0][1]).max()
+    assert np.allclose(out[0][1], out[1][1], atol=1e-10 * scale)
+    for key in ("pairs", "stick", "slip"):
+        assert out[0][2][key] == out[1][2][key]
+    assert np.isclose(out[0][2]["normal_force"], out[1][2]["normal_force"], rtol=1e-12)
+    assert np.isclose(out[0][2]["max_penetration"], out[1][2]["max_penetration"], rtol=1e-12)
+
+
+def test_pattern_is_rebuilt_only_when_the_candidates_change():
+    msh, ct, ft = _two_blocks()
+    V = fem.VectorFunctionSpace(msh, ("Lagrange", 1))
+    up = fem.Function(V)
+    pc = ParticleContact(msh, ct, ft, V, E, NU, friction=0.3)
+    J = fem.form(ufl.inner(ufl.TrialFunction(V), ufl.TestFunction(V)) * ufl.dx)
+    u = _field(V, slide=0.0)
+    assert pc.search(u, up).pattern_changed
+    A0 = _dolfinx.matrix_with_extra_blocks(J, [])
+    A0.assemble()
+    A = pc.create_matrix(J)
+    nnz_fe = A0.getInfo()["nz_used"]
+    assert A.getInfo()["nz_used"] > nnz_fe  # FE pattern plus the couplings
+    rep = pc.search(u, up)
+    assert not rep.pattern_changed and not pc.pattern_changed and rep.moved == 0.0
+    # sliding by a small fraction of an element keeps the couplings inside the pattern
+    rep = pc.search(_field(V, slide=0.01), up)
+    assert not pc.pattern_changed and 0 < rep.moved < np.inf
+    A.zeroEntries()
+    pc.add_jacobian(A, _field(V, slide=0.01), up)
+    A.assemble()  # no new nonzero
+    # sliding by two element sizes needs new couplings
+    pc.search(_field(V, slide=0.7), up)
+    assert pc.pattern_changed
+    A2 = pc.create_matrix(J)
+    pc.add_jacobian(A2, _field(V, slide=0.7), up)
+    A2.assemble()
+
+
+def test_solver_protocol_matrix_keeps_every_candidate_slot():
+    """Through the NewtonSolver's pattern hook: a fresh matrix gets zero blocks for the whole candidate set."""
+    from dolfinx.fem.petsc import assemble_matrix
+
+    msh, ct, ft = _two_blocks()
+    V = fem.VectorFunctionSpace(msh, ("Lagrange", 1))
+    up = fem.Function(V)
+    pc = ParticleContact(msh, ct, ft, V, E, NU, friction=0.3)
+    J = fem.form(ufl.inner(ufl.TrialFunction(V), ufl.TestFunction(V)) * ufl.dx)
+    pc.search(_field(V, slide=0.0), up)
+    A = _dolfinx.matrix_with_extra_blocks(J, [pc.insert_sparsity])
+    assert not pc.pattern_changed
+    A.zeroEntries()
+    pc.add_jacobian(A, _field(V, slide=0.0), up)
+    A.assemble(PETSc.Mat.AssemblyType.FLUSH)
+    assemble_matrix(A, J)
+    A.assemble()
+    ref = pc.create_matrix(J)
+    assert A.getInfo()["nz_used"] == ref.getInfo()["nz_used"]
+    for slide in (0.01, 0.05):
+        u = _field(V, slide=slide)
+        pc.search(u, up)
+        assert not pc.pattern_changed
+        A.zeroEntries()
+        pc.add_jacobian(A, u, up)
+        A.assemble(PETSc.Mat.AssemblyType.FLUSH)
+        assemble_matrix(A, J)
+        A.assemble()  # would raise "new nonzero caused a malloc" if a slot had been squeezed out

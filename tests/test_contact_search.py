@@ -1,0 +1,161 @@
+"""Contact search: closest point on triangles, broad/mid phase against brute force, no self-contact."""
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from fem_app.compress.contact.search import (
+    _narrow,
+    body_boxes,
+    candidate_body_pairs,
+    closest_point_triangle,
+    find_projections,
+)
+
+
+def _random_triangles(rng, n):
+    tri = rng.standard_normal((n, 3, 3))
+    tri[n // 2 :, 2] = tri[n // 2 :, 0] + 1e-3 * rng.standard_normal((n - n // 2, 3)) + 0.7 * (
+        tri[n // 2 :, 1] - tri[n // 2 :, 0]
+    )  # thin slivers
+    return tri
+
+
+def test_closest_point_is_the_projection_onto_the_triangle():
+    """y is the Euclidean projection: (x - y).(z - y) <= 0 for all z of the triangle (dense samples)."""
+    rng = np.random.default_rng(3)
+    s = np.linspace(0, 1, 61)
+    A, B = np.meshgrid(s, s)
+    keep = A + B <= 1
+    bary = np.column_stack([1 - A[keep] - B[keep], A[keep], B[keep]])
+    for tri in _random_triangles(rng, 40):
+        z = bary @ tri
+        for x in 2.0 * rng.standard_normal((10, 3)):
+            y, la, lb, lc = closest_point_triangle(x, tri[0], tri[1], tri[2])
+            lam = np.array([la, lb, lc])
+            assert np.all(lam >= -1e-12) and abs(lam.sum() - 1) < 1e-12
+            assert np.allclose(lam @ tri, y, atol=1e-12)
+            scale = np.abs(tri).max() + np.abs(x).max()
+            assert np.max((z - y) @ (x - y)) <= 1e-10 * scale**2
+            d_brute = np.linalg.norm(z - x, axis=1).min()
+            assert np.linalg.norm(y - x) <= d_brute + 1e-12
+
+
+def test_candidate_body_pairs_equal_brute_force():
+    rng = np.random.default_rng(5)
+    lo = rng.uniform(0, 10, (60, 3))
+    hi = lo + rng.uniform(0.2, 2.0, (60, 3))
+    ids = np.arange(1, 61)
+    delta = 0.3
+    got = {tuple(p) for p in candidate_body_pairs(ids, lo, hi, delta)}
+    want = set()
+    for i in range(60):
+        for j in range(i + 1, 60):
+            if np.all(lo[i] - delta / 2 <= hi[j] + delta / 2) and np.all(lo[j] - delta / 2 <= hi[i] + delta / 2):
+                want.add((ids[i], ids[j]))
+    assert got == want and len(want) > 5
+
+
+def _sphere_surface(n_theta, n_phi, centre, r):
+    """Closed triangulated sphere (outward normals) as (tri (nf,3,3), normals)."""
+    th = np.linspace(0, np.pi, n_theta + 1)[1:-1]
+    ph = np.linspace(0, 2 * np.pi, n_phi, endpoint=False)
+    pts = [np.array([0, 0, r])]
+    for t in th:
+        for p in ph:
+            pts.append(r * np.array([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)]))
+    pts.append(np.array([0, 0, -r]))
+    pts = np.array(pts) + centre
+    tris = []
+    for j in range(n_phi):
+        tris.append([0, 1 + j, 1 + (j + 1) % n_phi])
+    for i in range(len(th) - 1):
+        for j in range(n_phi):
+            a, b = 1 + i * n_phi + j, 1 + i * n_phi + (j + 1) % n_phi
+            c, d = a + n_phi, b + n_phi
+            tris += [[a, c, b], [b, c, d]]
+    last = len(pts) - 1
+    base = 1 + (len(th) - 1) * n_phi
+    for j in range(n_phi):
+        tris.append([base + j, last, base + (j + 1) % n_phi])
+    tri = pts[np.array(tris)]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    flip = np.einsum("fi,fi->f", n, tri.mean(axis=1) - centre) < 0
+    n[flip] *= -1
+    return tri, n
+
+
+def test_projections_equal_all_pairs_search():
+    """Tree-based candidates give exactly the all-pairs narrow-phase result (three spheres, some overlapping)."""
+    parts = [_sphere_surface(8, 12, np.array(c), 1.0) for c in [(0, 0, 0), (0.3, 0.1, 1.8), (2.1, 0, 0.2)]]
+    tri = np.concatenate([p[0] for p in parts])
+    tn = np.concatenate([p[1] for p in parts])
+    tb = np.repeat([1, 2, 3], [len(p[0]) for p in parts])
+    bary = np.array([[1 / 3, 1 / 3, 1 / 3], [0.6, 0.2, 0.2], [0.2, 0.6, 0.2], [0.2, 0.2, 0.6]])
+    qx = np.einsum("qk,fki->fqi", bary, tri).reshape(-1, 3)
+    qn = np.repeat(tn, 4, axis=0)
+    qb = np.repeat(tb, 4)
+    h = np.full(len(qx), 0.3)
+    delta = 0.25 * np.ones(len(qx))
+    f, lam, n, g = find_projections(qx, qn, qb, delta, h, tri, tn, tb)
+    # brute force: every facet of every other body is a candidate
+    cq, cf = [], []
+    for q in range(len(qx)):
+        others = np.flatnonzero(tb != qb[q])
+        cq.append(np.full(len(others), q))
+        cf.append(others)
+    cq, cf = np.concatenate(cq), np.concatenate(cf)
+    offsets = np.searchsorted(cq, np.arange(len(qx) + 1)).astype(np.int64)
+    bf, bl, bn, bg = np.full(len(qx), -1), np.zeros((len(qx), 3)), np.zeros((len(qx), 3)), np.zeros(len(qx))
+    _narrow(qx, qn, delta, h, offsets, cf.astype(np.int64), tri, tn, 0.7, bf, bl, bn, bg)
+    assert np.count_nonzero(f >= 0) > 20
+    assert np.array_equal(f, bf)
+    assert np.allclose(g, bg) and np.allclose(lam, bl) and np.allclose(n, bn)
+    assert np.all(tb[f[f >= 0]] != qb[f >= 0])  # never the own body
+    # overlapping spheres 1 and 2 (centre distance 1.83 < 2): some points penetrate (g < 0)
+    assert g[f >= 0].min() < 0
+    # the gap is the signed distance: for points of sphere 1 paired with sphere 2, compare with the exact sphere
+    sel = (qb == 1) & (f >= 0) & (tb[np.maximum(f, 0)] == 2)
+    exact = np.linalg.norm(qx[sel] - np.array([0.3, 0.1, 1.8]), axis=1) - 1.0
+    assert np.max(np.abs(g[sel] - exact)) < 0.05  # polyhedral approximation of the sphere
+
+
+def test_same_body_never_contacts_itself():
+    """Two overlapping sphere surfaces tagged as one body: no contact; as two bodies: contact."""
+    a, b = _sphere_surface(8, 12, np.zeros(3), 1.0), _sphere_surface(8, 12, np.array([0, 0, 1.9]), 1.0)
+    tri, tn = np.concatenate([a[0], b[0]]), np.concatenate([a[1], b[1]])
+    qx = tri.mean(axis=1)
+    h = np.full(len(qx), 0.3)
+    for body, expect in [(np.ones(len(tri), int), 0), (np.repeat([1, 2], len(a[0])), 1)]:
+        f, _, _, _ = find_projections(qx, tn, body, 0.3 * np.ones(len(qx)), h, tri, tn, body)
+        assert (np.count_nonzero(f >= 0) > 0) == bool(expect)
+
+
+def test_body_boxes_bound_their_facets():
+    rng = np.random.default_rng(1)
+    tri = rng.standard_normal((50, 3, 3))
+    body = rng.integers(1, 5, 50)
+    ids, lo, hi = body_boxes(tri, body)
+    for k, b in enumerate(ids):
+        pts = tri[body == b].reshape(-1, 3)
+        assert np.allclose(lo[k], pts.min(axis=0)) and np.allclose(hi[k], pts.max(axis=0))
+
+
+def test_mesh_search_excludes_self_and_is_tag_symmetric():
+    """On a DOLFINx mesh: one body made of two touching blocks finds no contact; as two bodies it does."""
+    from dolfinx import fem, mesh as dmesh
+
+    from fem_app.compress.contact import ParticleContact
+    from fem_app.compress.contact.meshes import box_body, join_bodies, place
+
+    b = box_body(2)
+    msh, ct, ft = join_bodies(MPI.COMM_SELF, [place(b), place(b, (0.1, 0.2, 1.0))])
+    V = fem.VectorFunctionSpace(msh, ("Lagrange", 1))
+    u, up = fem.Function(V), fem.Function(V)
+    pc = ParticleContact(msh, ct, ft, V, 1e3, 0.3)
+    assert pc.search(u, up).points > 0
+    one = dmesh.meshtags(msh, 3, ct.indices, np.ones_like(ct.values))
+    one_f = dmesh.meshtags(msh, 2, ft.indices, np.ones_like(ft.values))
+    pc1 = ParticleContact(msh, one, one_f, V, 1e3, 0.3)
+    assert pc1.search(u, up).points == 0
