@@ -27,6 +27,10 @@ along the current centre line is ``|r|/mu`` and the overlap depth along it is
 
 The per-pair solver is compiled with numba and loops over pairs in machine code.
 
+:func:`overlapping_pairs` skips the PW solve for pairs that a plane normal to the
+centre line separates (a sufficient condition for ``mu > scale``, from the support
+functions below), so only nearly touching pairs pay for it.
+
 Wall test: an ellipsoid lies in the half space ``n.x <= d`` iff its support function
 ``h(n) = n.c + sqrt(n^T Q n) <= d`` (eq. (4) of Yi, Wang and Sastry 2006 for
 ``n = e_k``: the half-width along axis k is ``sqrt(Q_kk)``).
@@ -124,17 +128,23 @@ def _pw_pair(c1, Q1, c2, Q2, out):
         h = lam * (1.0 - lam)
         d1 = (1.0 - 2.0 * lam) * g - h * sds
         d2 = -2.0 * g - 2.0 * (1.0 - 2.0 * lam) * sds + 2.0 * h * upu
+        if d1 == 0.0:
+            break
         if d1 > 0.0:
             lo = lam
         else:
             hi = lam
         if d2 < 0.0:
-            new = lam - d1 / d2
+            step = -d1 / d2
+            if abs(step) <= 1e-13:  # Newton converges quadratically: the error is now ~ step^2
+                lam = min(max(lam + step, lo), hi)
+                break
+            new = lam + step
+            if not (lo < new < hi):
+                new = 0.5 * (lo + hi)
         else:
             new = 0.5 * (lo + hi)
-        if not (lo < new < hi):
-            new = 0.5 * (lo + hi)
-        if abs(new - lam) <= 1e-15 or hi - lo <= 1e-15:
+        if hi - lo <= 1e-15:
             lam = new
             break
         lam = new
@@ -184,6 +194,37 @@ def pw_indexed_kernel(centres, Q, pairs, out):
         i = pairs[m, 0]
         j = pairs[m, 1]
         _pw_pair(centres[i], Q[i], centres[j], Q[j], out[m])
+
+
+@numba.njit(cache=True)
+def overlap_kernel(centres, Q, pairs, scale, out):
+    """Exact test "pair scaled by scale overlaps" for pairs (i, j); PW contact into out[m] if so.
+
+    Returns a boolean mask. A pair is rejected without the PW solve when the plane
+    normal to the centre line separates the scaled ellipsoids, i.e. when
+    scale (sqrt(u^T Q_i u) + sqrt(u^T Q_j u)) < |r| with u = r/|r| (support functions,
+    eq. (4)); this is a sufficient condition for mu > scale, so the answer stays exact.
+    """
+    hit = np.zeros(pairs.shape[0], dtype=np.bool_)
+    for m in range(pairs.shape[0]):
+        i = pairs[m, 0]
+        j = pairs[m, 1]
+        r0 = centres[j, 0] - centres[i, 0]
+        r1 = centres[j, 1] - centres[i, 1]
+        r2 = centres[j, 2] - centres[i, 2]
+        A = Q[i]
+        B = Q[j]
+        qa = A[0, 0] * r0 * r0 + A[1, 1] * r1 * r1 + A[2, 2] * r2 * r2 + 2.0 * (
+            A[0, 1] * r0 * r1 + A[0, 2] * r0 * r2 + A[1, 2] * r1 * r2)
+        qb = B[0, 0] * r0 * r0 + B[1, 1] * r1 * r1 + B[2, 2] * r2 * r2 + 2.0 * (
+            B[0, 1] * r0 * r1 + B[0, 2] * r0 * r2 + B[1, 2] * r1 * r2)
+        rr = r0 * r0 + r1 * r1 + r2 * r2
+        # scale (sqrt(qa) + sqrt(qb)) / |r| < |r|  <=>  scale (sqrt(qa) + sqrt(qb)) < rr
+        if scale * (np.sqrt(qa) + np.sqrt(qb)) < rr:
+            continue
+        _pw_pair(centres[i], Q[i], centres[j], Q[j], out[m])
+        hit[m] = out[m, 0] < scale * scale
+    return hit
 
 
 def _contact_from_table(out: np.ndarray) -> PWContact:
@@ -260,11 +301,8 @@ def overlapping_pairs(centres, Q, radii, scale: float = 1.0) -> tuple[np.ndarray
     Q = np.ascontiguousarray(np.asarray(Q, float).reshape(-1, 3, 3))
     cand = candidate_pairs(centres, radii, scale)
     out = np.empty((len(cand), 9))
-    if len(cand):
-        pw_indexed_kernel(centres, Q, cand, out)
-    contact = _contact_from_table(out)
-    hit = contact.mu < scale
-    return cand[hit], contact.subset(hit)
+    hit = overlap_kernel(centres, Q, cand, float(scale), out) if len(cand) else np.zeros(0, bool)
+    return cand[hit], _contact_from_table(out[hit])
 
 
 def wall_penetration(centres, Q, box, scale: float = 1.0) -> np.ndarray:

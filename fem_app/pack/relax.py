@@ -29,8 +29,9 @@ fixed point and the kinetic energy (translational plus rotational) exactly:
 Time stepping (one iteration, time step ``dt = 1``; velocities are lengths per
 iteration):
 
-1. Contacts. Particle pairs: bounding-sphere candidates from a k-d tree, then the
-   exact Perram-Wertheim test (:mod:`.overlap`) on the hard ellipsoids
+1. Contacts. Particle pairs: bounding-sphere candidates from a k-d tree (a
+   Verlet list with a skin of ``c_min/2``, rebuilt once a particle has moved by
+   half the skin), then the exact Perram-Wertheim test (:mod:`.overlap`) on the hard ellipsoids
    (``pair_axes``) scaled by ``s_w = 1 + 2 gap``; its contact point and normal are
    the collision point and normal, its depth ``|r| (s_w/mu - 1)`` the overlap.
    Walls: the outer ellipsoids (``wall_axes``) scaled by ``s_w``; the support point
@@ -53,7 +54,7 @@ iteration):
    repulsion put in, so the system comes to rest without overlaps instead of
    staying a hot gas of colliding particles.
 
-Defaults: ``beta = 0.5``, ``damping = 0.3``, ``v_max = 0.1 c_min`` (``c_min`` the
+Defaults: ``beta = 0.5``, ``damping = 0.05``, ``v_max = 0.1 c_min`` (``c_min`` the
 smallest semi-axis) and initial random velocities of r.m.s. ``0.01 c_min`` per
 component (and angular velocities of r.m.s. ``0.01 c_min / a`` per component).
 Everything is deterministic for a given ``rng`` state.
@@ -69,7 +70,7 @@ import numba
 import numpy as np
 
 from .geometry import canonical_quaternions, ellipsoid_volume, quat_to_matrix, shape_matrices
-from .overlap import bounding_radii, candidate_pairs, pw_indexed_kernel, wall_penetration
+from .overlap import bounding_radii, candidate_pairs, overlap_kernel, wall_penetration
 
 
 @dataclasses.dataclass
@@ -223,11 +224,11 @@ def _advance(centres, quats, v, w, arm, vmax, keep):
 
 
 @numba.njit(cache=True)
-def _shape_and_inertia(quats, pair_axes, wall_axes, inv_ib, Qp, Qw, inv_I):
-    """Per particle: R from q, Q = R diag(s^2) R^T for both axis sets, I^-1 = R I_body^-1 R^T."""
+def _shape_and_inertia(quats, pair_sq, wall_sq, inv_ib, Qp, Qw, inv_I):
+    """Per particle: R from q, Q = R diag(s^2) R^T for both axis sets, I^-1 = R I_body^-1 R^T (eq. 8)."""
+    R = np.empty((3, 3))
     for n in range(quats.shape[0]):
         w, x, y, z = quats[n, 0], quats[n, 1], quats[n, 2], quats[n, 3]
-        R = np.empty((3, 3))
         R[0, 0] = 1 - 2 * (y * y + z * z)
         R[0, 1] = 2 * (x * y - w * z)
         R[0, 2] = 2 * (x * z + w * y)
@@ -238,18 +239,18 @@ def _shape_and_inertia(quats, pair_axes, wall_axes, inv_ib, Qp, Qw, inv_I):
         R[2, 1] = 2 * (y * z + w * x)
         R[2, 2] = 1 - 2 * (x * x + y * y)
         for i in range(3):
-            for k in range(3):
+            for k in range(i, 3):
                 sp = 0.0
                 sw = 0.0
                 si = 0.0
                 for j in range(3):
                     rr = R[i, j] * R[k, j]
-                    sp += rr * pair_axes[n, j] ** 2
-                    sw += rr * wall_axes[n, j] ** 2
+                    sp += rr * pair_sq[n, j]
+                    sw += rr * wall_sq[n, j]
                     si += rr * inv_ib[n, j]
-                Qp[n, i, k] = sp
-                Qw[n, i, k] = sw
-                inv_I[n, i, k] = si
+                Qp[n, i, k] = Qp[n, k, i] = sp
+                Qw[n, i, k] = Qw[n, k, i] = sw
+                inv_I[n, i, k] = inv_I[n, k, i] = si
 
 
 @numba.njit(cache=True)
@@ -339,7 +340,7 @@ def relax(
     time_limit: float | None = None,
     progress: Callable[[int, int], None] | None = None,
     beta: float = 0.5,
-    damping: float = 0.3,
+    damping: float = 0.05,
 ) -> RelaxResult:
     """Remove overlaps by rigid-body collisions and repulsive impulses (section 2.1, eqs. 5-16).
 
@@ -376,11 +377,16 @@ def relax(
     vmax = 0.1 * c_min
     arm = np.ascontiguousarray(wall_axes.max(axis=1))
     radii = bounding_radii(pair_axes)
+    skin = 0.5 * c_min  # Verlet neighbour list: pairs within s_work (R_i + R_j) + skin
+    neighbours = np.empty((0, 2), dtype=np.int64)
+    x_ref = np.full_like(x, np.inf)
 
     v = rng.normal(0.0, 0.01 * c_min, (n_particles, 3))
     w = rng.normal(0.0, 1.0, (n_particles, 3)) * (0.01 * c_min / arm)[:, None]
     keep = 1.0 - damping
 
+    pair_sq = np.ascontiguousarray(pair_axes**2)
+    wall_sq = np.ascontiguousarray(wall_axes**2)
     Qp = np.empty((n_particles, 3, 3))
     Qw = np.empty((n_particles, 3, 3))
     inv_I = np.empty((n_particles, 3, 3))
@@ -389,15 +395,18 @@ def relax(
     iteration = 0
     converged = False
     while True:
-        _shape_and_inertia(q, pair_axes, wall_axes, inv_ib, Qp, Qw, inv_I)
+        _shape_and_inertia(q, pair_sq, wall_sq, inv_ib, Qp, Qw, inv_I)
         # particle-particle contacts of the hard ellipsoids scaled by s_work
         if hard and n_particles > 1:
-            cand = candidate_pairs(x, radii, s_work)
+            if np.max(np.sum((x - x_ref) ** 2, axis=1)) > (0.5 * skin) ** 2:
+                # rebuilt when a particle has moved by skin/2: no pair can have come into range
+                neighbours = candidate_pairs(x, radii + 0.5 * skin / s_work, s_work)
+                x_ref = x.copy()
+            cand = neighbours
             table = np.empty((len(cand), 9))
-            pw_indexed_kernel(x, Qp, cand, table)
+            hit = overlap_kernel(x, Qp, cand, s_work, table)
+            cand, table = cand[hit], table[hit]
             mu = np.sqrt(table[:, 0])
-            hit = mu < s_work
-            cand, table, mu = cand[hit], table[hit], mu[hit]
             dist = np.linalg.norm(x[cand[:, 1]] - x[cand[:, 0]], axis=1)
             pair_depth = np.where(mu > 0, dist * (s_work / np.maximum(mu, 1e-300) - 1.0), table[:, 8])
             pair_bad = mu < s_check
