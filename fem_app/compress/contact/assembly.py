@@ -11,8 +11,8 @@ ghosted, the form's own pattern is extended; otherwise an index map with the ext
 columns appended as ghosts (original ghosts first, so the FE local indices do not
 change) carries the pattern. PETSc squeezes out every preallocated slot that is still
 empty at the first final assembly (shared notes, sec. 3 and 6), so the new matrix is
-filled once with the FE entries and zero contact blocks, assembled, checked (number of
-nonzeros = pattern size), then zeroed.
+filled once with the FE entries and zero contact blocks, assembled, checked (nonzeros used
+= slots preallocated), then zeroed.
 """
 
 from __future__ import annotations
@@ -105,16 +105,17 @@ def create_contact_matrix(J_form, V, keys: np.ndarray):
         owners = np.r_[np.asarray(imap.owners, dtype=np.int32), _owners(comm, imap, missing)]
         xmap = _dolfinx.index_map_with_ghosts(comm, imap.size_local, ghosts, owners)
         sp = _dolfinx.block_sparsity_pattern(comm, xmap, 3)
-        for cell_dofs in V.dofmap.list.array.reshape(-1, 4).astype(np.int32):
-            sp.insert(cell_dofs, cell_dofs)
+        n_owned_cells = V.mesh.topology.index_map(V.mesh.topology.dim).size_local
+        for cell_dofs in V.dofmap.list.array.reshape(-1, 4)[:n_owned_cells].astype(np.int32):
+            sp.insert(cell_dofs, cell_dofs)  # the cells DOLFINx integrates over (owned cells)
         _insert_keys(sp, xmap, keys, ng)
     sp.assemble()
     A = _dolfinx.petsc_matrix_from_pattern(comm, sp)
+    expected = A.getInfo(PETSc.Mat.InfoType.LOCAL)["nz_allocated"]  # preallocated slots of the owned rows
     write_zero_blocks(A, keys, ng)
     assemble_matrix(A, J_form)
     A.assemble()
     used = A.getInfo(PETSc.Mat.InfoType.LOCAL)["nz_used"]
-    expected = 9 * sp.num_nonzeros
     if int(used) != int(expected):
         raise RuntimeError(f"contact matrix holds {used:.0f} nonzeros, its pattern {expected}: slots were squeezed")
     A.zeroEntries()
