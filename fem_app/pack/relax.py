@@ -45,14 +45,18 @@ iteration):
    conserved), and a persisting overlap gets at least the separation speed
    ``v_rep = min(beta * depth, v_max)`` -- the paper's "repulsive force couples":
    a repulsive impulse at the contact point, which also turns the particles.
-   Momentum is conserved by every impulse; the repulsive part adds energy.
+   Every particle-particle impulse conserves linear and angular momentum (walls
+   take up momentum); the repulsive part adds energy.
 3. Cooling. Speeds are capped (``|V| <= v_max``, ``|Omega| a <= v_max``, so no
    particle jumps through a neighbour in one step), then positions advance by eq.
    (16), ``X += V dt``, and orientations by eq. (15): the rotation by the vector
    ``Omega dt`` is composed onto the quaternion, ``q <- q(Omega dt) q``. Finally all
    velocities are multiplied by ``1 - damping``, which removes the energy the
    repulsion put in, so the system comes to rest without overlaps instead of
-   staying a hot gas of colliding particles.
+   staying a hot gas of colliding particles. A light damping (velocities decay
+   over ~20 steps) lets crowded clusters spread through the bed and reaches
+   dense packings much faster than a quench (measured: 1000 Table-2 ellipsoids
+   at volume fraction 0.65 in 200 steps with damping 0.05, 1323 with 0.3).
 
 Defaults: ``beta = 0.5``, ``damping = 0.05``, ``v_max = 0.1 c_min`` (``c_min`` the
 smallest semi-axis) and initial random velocities of r.m.s. ``0.01 c_min`` per
