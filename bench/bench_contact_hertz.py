@@ -32,7 +32,7 @@ def main():
     for hb, hp, gd in LEVELS[: args.levels]:
         t0 = time.perf_counter()
         o = squeeze_two_spheres(comm, travel=args.travel, steps=args.steps, h_bulk=hb, h_pole=hp, grade=gd,
-                                friction=0.3, plane_friction=0.0)
+                                friction=0.0, plane_friction=0.0)
         wall = time.perf_counter() - t0
         if comm.rank == 0:
             its = [[len(p) - 1 for p in h] for h in o["residuals"]]

@@ -179,3 +179,10 @@ def gmsh_model_to_mesh(model, comm, rank: int = 0, gdim: int = 3):
     import dolfinx.io.gmshio
 
     return dolfinx.io.gmshio.model_to_mesh(model, comm, rank, gdim=gdim)
+
+
+def scatter_reverse_add(function) -> None:
+    """Sum the ghost entries of ``function``'s vector into their owners (ghosts keep their values)."""
+    import dolfinx.la
+
+    function.x.scatter_reverse(dolfinx.la.ScatterMode.add)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 from mpi4py import MPI
+from petsc4py import PETSc
 
 from ..config import CompressConfig
 from ..problem import CompressionProblem
@@ -44,11 +45,14 @@ def two_sphere_mesh(comm, R, h_bulk, h_pole, grade, swap=False):
 class _Newton:
     """Plain Newton (MUMPS LU, backtracking on the residual norm) on the problem's forms plus the contact."""
 
-    def __init__(self, problem, contact, atol, rtol=1e-10, max_it=40):
+    def __init__(self, problem, contact, atol, rtol=1e-10, max_it=40, pinned=()):
         from dolfinx.fem.petsc import create_vector
         from petsc4py import PETSc
 
         self.problem, self.contact, self.atol, self.rtol, self.max_it = problem, contact, atol, rtol, max_it
+        imap = problem.V.dofmap.index_map
+        self.pinned_local = np.asarray(pinned, dtype=np.int32)  # owned scalar dofs held at zero
+        self.pinned_global = (self.pinned_local + 3 * imap.local_range[0]).astype(PETSc.IntType)
         self.b = create_vector(problem.residual_form)
         self.du = self.b.copy()
         self.A = None
@@ -68,6 +72,7 @@ class _Newton:
             self.contact.add_residual(bl.array, u, p.u_prev)
         assemble_vector(self.b, p.residual_form)
         self.b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        self.b.array[self.pinned_local] = 0.0
         return self.b.norm()
 
     def jacobian(self):
@@ -84,6 +89,7 @@ class _Newton:
         self.A.assemble(PETSc.Mat.AssemblyType.FLUSH)
         assemble_matrix(self.A, p.jacobian_form)
         self.A.assemble()
+        self.A.zeroRowsColumns(self.pinned_global, 1.0)
         self.ksp.setOperators(self.A)
 
     def solve(self):
@@ -116,10 +122,23 @@ class _Newton:
             self.A.destroy()
 
 
+def _axis_dofs(V, R):
+    """Owned x, y dofs of the nodes on the axis x = y = 2R (the poles): held at zero (axisymmetry)."""
+    nl = V.dofmap.index_map.size_local
+    x = V.tabulate_dof_coordinates()[:nl]
+    on = np.flatnonzero(np.hypot(x[:, 0] - 2 * R, x[:, 1] - 2 * R) < 1e-9 * R)
+    return np.concatenate([3 * on, 3 * on + 1])
+
+
 def squeeze_two_spheres(comm, R=1.0, E=1.0e3, nu=0.3, travel=0.04, steps=4, h_bulk=0.4, h_pole=0.03, grade=0.15,
-                        friction=0.3, gamma0=50.0, swap=False, max_passes=6, tol=1e-3, regularisation=1e-4, plane_friction=None):
+                        friction=0.0, gamma0=50.0, swap=False, max_passes=6, tol=1e-3, regularisation=1e-4,
+                        plane_friction=None, pin_axis=True):
     """Run the stack; returns a dict of per-step travel, plate/bottom/sphere-sphere forces, Newton data.
 
+    The lateral (x, y) displacement of the nodes on the symmetry axis (the poles) is held at
+    zero (``pin_axis``): the exact axisymmetric solution has it, and it removes the lateral
+    sliding and tilting modes of the floating stack, which frictionless planes leave free
+    (a tilted contact has negative lateral stiffness, so Newton wanders otherwise).
     Load steps t_k = (k/steps)^2 (small first steps while the contact areas open). Each step:
     search at the predicted state, Newton with the projection frozen, re-search; repeated
     until the projections move by less than tol x the smallest cell diameter.
@@ -130,7 +149,8 @@ def squeeze_two_spheres(comm, R=1.0, E=1.0e3, nu=0.3, travel=0.04, steps=4, h_bu
                          side_wall_friction=0.0, nitsche_gamma0=gamma0, regularisation=regularisation)
     problem = CompressionProblem(msh, ct, ft, (4 * R, 4 * R, 4 * R), cfg)
     pc = ParticleContact.from_problem(problem, friction=friction)
-    newton = _Newton(problem, pc, atol=1e-9 * E * R**2)
+    pinned = _axis_dofs(problem.V, R) if pin_axis else ()
+    newton = _Newton(problem, pc, atol=1e-9 * E * R**2, pinned=pinned)
     h_min = comm.allreduce(float(pc.local.diameter().min()) if pc.local.size else np.inf, op=MPI.MIN)
     out = dict(travel=[], plate=[], bottom=[], sphere=[], passes=[], residuals=[], penetration=[], points=[],
                tets=msh.topology.index_map(3).size_global, h_pole=h_pole)

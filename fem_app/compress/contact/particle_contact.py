@@ -99,9 +99,8 @@ class ParticleContact:
         nu = _per_cell(poisson_ratio, body, "poisson_ratio")
         mu, lmbda = lame(E, nu)
         self.local, self.facets = local_surface(mesh, cell_tags, facet_tags, V, mu, lmbda, E, shell_offset)
-        self._local_dofs = V.dofmap.list.array.reshape(-1, 4)[
-            np.array([mesh.topology.connectivity(2, 3).links(f)[0] for f in self.facets], dtype=np.int64)
-        ].astype(np.int64)
+        self._cells = np.array([mesh.topology.connectivity(2, 3).links(f)[0] for f in self.facets], dtype=np.int64)
+        self._local_dofs = V.dofmap.list.array.reshape(-1, 4)[self._cells].astype(np.int64)
         self.bary, self.qw = facet_quadrature(quadrature_degree)
         imap = V.dofmap.index_map
         self.n_global = imap.size_global
@@ -347,6 +346,44 @@ class ParticleContact:
             facets=self.facets,
             facet_pressure=num / den,
         )
+
+    def add_nodal_pressure(self, pressure, weight, u, u_prev=None) -> None:
+        """Add the particle-contact pressure to P1 scalar functions for output (lumped L2 projection).
+
+        ``pressure`` += int p phi_i dGamma_0 and ``weight`` += int phi_i dGamma_0 over this
+        rank's contact points (ghost entries summed into their owners); the caller divides
+        pressure by weight where weight > 0 (as the compress stage does for the rigid planes),
+        so plane and particle pressures can share one field. Each side of a contact carries
+        its own pressure p (kernels.py) on its own surface.
+        """
+        from ... import _dolfinx
+
+        u_prev = u if u_prev is None else u_prev
+        own = np.flatnonzero(self._pts["own_facet"])
+        _, _, p, _, _ = self._evaluate(u, u_prev, want_jac=False, only=own)
+        fi, qi = self._pts["fi"][own], self._pts["qi"][own]
+        S = pressure.function_space
+        sdofs = S.dofmap.list.array.reshape(-1, 4)[self._cells]
+        phi = self._W["phi"][fi, qi]  # (n, 4)
+        w0 = self.qw[qi] * 2.0 * self._W["area"][fi]
+        contrib = np.zeros_like(pressure.x.array)
+        np.add.at(contrib, sdofs[fi].ravel(), (phi * (w0 * p)[:, None]).ravel())
+        # the weight: every quadrature point of every local contact facet
+        nloc, nq = len(self.local.lf), len(self.qw)
+        phi_all = self._W["phi"][:nloc].reshape(-1, 4)
+        w_all = (self.qw[None, :] * 2.0 * self._W["area"][:nloc, None]).ravel()
+        wcon = np.zeros_like(weight.x.array)
+        np.add.at(wcon, np.repeat(sdofs, nq, axis=0).ravel(), (phi_all * w_all[:, None]).ravel())
+        tmp_p, tmp_w = pressure.copy(), weight.copy()
+        tmp_p.x.array[:] = contrib
+        tmp_w.x.array[:] = wcon
+        _dolfinx.scatter_reverse_add(tmp_p)
+        _dolfinx.scatter_reverse_add(tmp_w)
+        n_own = S.dofmap.index_map.size_local
+        pressure.x.array[:n_own] += tmp_p.x.array[:n_own]
+        weight.x.array[:n_own] += tmp_w.x.array[:n_own]
+        pressure.x.scatter_forward()
+        weight.x.scatter_forward()
 
     def as_contribution(self):
         """An adapter implementing :class:`fem_app.compress.solver.Contribution` for NewtonSolver."""

@@ -4,10 +4,11 @@
    the margin delta; candidate body pairs from a cKDTree on box centres
    (``query_pairs`` with r = 2 r_max + delta, r_max the largest box half-diagonal),
    then the exact box-overlap test. A body is never paired with itself.
-2. Mid phase (facets): one cKDTree over facet centroids, one over quadrature points;
-   ``sparse_distance_matrix`` with radius delta + rho_max (rho_max the largest
-   centroid-to-vertex distance) gives (point, facet) candidates; same-body facets and
-   facets of body pairs rejected by the broad phase are dropped.
+2. Mid phase (facets): points outside the inflated boxes of their body's partners are
+   dropped; cKDTrees over facet centroids and points, grouped in size classes, give with
+   ``sparse_distance_matrix`` (radius delta + rho, rho the centroid-to-vertex distance)
+   the (point, facet) candidates; same-body facets and facets of body pairs rejected by
+   the broad phase are dropped.
 3. Narrow phase (numba): the closest point y on each candidate P1 triangle (Ericson,
    Real-Time Collision Detection, 2005, sec. 5.1.5: Voronoi regions of vertices, edges
    and face), with barycentrics (the P1 basis values at Y). The closest facet wins (ties
@@ -158,6 +159,56 @@ def candidate_body_pairs(ids, lo, hi, delta: float) -> np.ndarray:
     return out.astype(np.int64)
 
 
+def _size_classes(values: np.ndarray, ratio: float = 2.0) -> np.ndarray:
+    """Class index of each value: values within a factor ``ratio`` share a class."""
+    vmin = max(float(values.min()), 1e-300)
+    return np.floor(np.log(np.maximum(values, vmin) / vmin) / np.log(ratio)).astype(np.int64)
+
+
+def _candidates(qp_x, qp_body, qp_delta, tri, tri_body, bpairs, lo, hi, ids):
+    """(point, facet) candidate pairs of the mid phase (module docstring, step 2).
+
+    Points are first restricted to those inside the box (inflated by their margin) of a
+    body paired with theirs; points and facets are then grouped in size classes (margin,
+    and centroid-to-vertex radius rho, each within a factor 2) so every tree query uses a
+    radius close to the points' own delta + rho instead of the global maximum.
+    """
+    slot = {int(b): k for k, b in enumerate(ids)}
+    relevant = np.zeros(len(qp_x), dtype=bool)
+    order = np.argsort(qp_body, kind="stable")
+    qb_sorted = qp_body[order]
+    bodies, starts = np.unique(qb_sorted, return_index=True)
+    ends = np.r_[starts[1:], len(order)]
+    span = {int(b): order[s:e] for b, s, e in zip(bodies, starts, ends)}
+    for a, b in bpairs:
+        for p, q in ((a, b), (b, a)):
+            idx = span.get(int(p))
+            if idx is None:
+                continue
+            k = slot[int(q)]
+            d = qp_delta[idx, None]
+            inside = np.all((qp_x[idx] >= lo[k] - d) & (qp_x[idx] <= hi[k] + d), axis=1)
+            relevant[idx[inside]] = True
+    qsel = np.flatnonzero(relevant)
+    if len(qsel) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    cen = tri.mean(axis=1)
+    rho = np.linalg.norm(tri - cen[:, None, :], axis=2).max(axis=1)
+    fclass = _size_classes(rho)
+    qclass = _size_classes(qp_delta[qsel])
+    out_q, out_f = [], []
+    for qc in np.unique(qclass):
+        qs = qsel[qclass == qc]
+        qtree = cKDTree(qp_x[qs])
+        dq = float(qp_delta[qs].max())
+        for fc in np.unique(fclass):
+            fs = np.flatnonzero(fclass == fc)
+            sdm = qtree.sparse_distance_matrix(cKDTree(cen[fs]), dq + float(rho[fs].max()), output_type="ndarray")
+            out_q.append(qs[sdm["i"]])
+            out_f.append(fs[sdm["j"]])
+    return np.concatenate(out_q).astype(np.int64), np.concatenate(out_f).astype(np.int64)
+
+
 def find_projections(qp_x, qp_n, qp_body, qp_delta, qp_h, tri, tri_n, tri_body, cos_min: float = 0.7):
     """Closest valid opposite facet of every quadrature point (module docstring).
 
@@ -175,11 +226,7 @@ def find_projections(qp_x, qp_n, qp_body, qp_delta, qp_h, tri, tri_n, tri_body, 
     bpairs = candidate_body_pairs(ids, lo, hi, dmax)
     if len(bpairs) == 0:
         return best_f, best_bary, best_n, best_g
-    cen = tri.mean(axis=1)
-    rho = np.linalg.norm(tri - cen[:, None, :], axis=2).max()
-    sdm = cKDTree(qp_x).sparse_distance_matrix(cKDTree(cen), dmax + rho, output_type="ndarray")
-    cq = sdm["i"].astype(np.int64)
-    cf = sdm["j"].astype(np.int64)
+    cq, cf = _candidates(qp_x, qp_body, qp_delta, tri, tri_body, bpairs, lo, hi, ids)
     ba, bb = qp_body[cq], tri_body[cf]
     keep = ba != bb
     cq, cf, ba, bb = cq[keep], cf[keep], ba[keep], bb[keep]
