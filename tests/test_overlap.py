@@ -11,7 +11,6 @@ positive roots iff they are separated. The helpers are also used by test_relax.p
 import itertools
 
 import numpy as np
-import pytest
 
 from fem_app.pack.geometry import quat_to_matrix, shape_matrices
 from fem_app.pack.overlap import (
