@@ -122,6 +122,17 @@ class _Newton:
             self.A.destroy()
 
 
+def _mean_uz_near(problem, centre, radius):
+    """Mean vertical displacement of the nodes within ``radius`` of ``centre`` (a sphere's centre)."""
+    V = problem.V
+    nl = V.dofmap.index_map.size_local
+    x = V.tabulate_dof_coordinates()[:nl]
+    near = np.linalg.norm(x - np.asarray(centre), axis=1) < radius
+    uz = problem.u.x.array.reshape(-1, 3)[:nl, 2][near]
+    comm = problem.comm
+    return comm.allreduce(float(uz.sum()), op=MPI.SUM) / max(comm.allreduce(int(near.sum()), op=MPI.SUM), 1)
+
+
 def _axis_dofs(V, R):
     """Owned x, y dofs of the nodes on the axis x = y = 2R (the poles): held at zero (axisymmetry)."""
     nl = V.dofmap.index_map.size_local
@@ -152,7 +163,7 @@ def squeeze_two_spheres(comm, R=1.0, E=1.0e3, nu=0.3, travel=0.04, steps=4, h_bu
     pinned = _axis_dofs(problem.V, R) if pin_axis else ()
     newton = _Newton(problem, pc, atol=1e-9 * E * R**2, pinned=pinned)
     h_min = comm.allreduce(float(pc.local.diameter().min()) if pc.local.size else np.inf, op=MPI.MIN)
-    out = dict(travel=[], plate=[], bottom=[], sphere=[], passes=[], residuals=[], penetration=[], points=[],
+    out = dict(travel=[], plate=[], bottom=[], sphere=[], passes=[], residuals=[], penetration=[], points=[], centre_uz=[],
                tets=msh.topology.index_map(3).size_global, h_pole=h_pole)
     t_prev = 0.0
     du_last, t_last = np.zeros_like(problem.u.x.array), 0.0
@@ -180,6 +191,7 @@ def squeeze_two_spheres(comm, R=1.0, E=1.0e3, nu=0.3, travel=0.04, steps=4, h_bu
         out["penetration"].append(float(d["max_penetration"]))
         out["points"].append(int(d["stick"] + d["slip"]))
         out["passes"].append(passes)
+        out["centre_uz"].append([_mean_uz_near(problem, (2 * R, 2 * R, zc), 0.15 * R) for zc in (R, 3 * R)])
         out["residuals"].append(hists)
         du_last, t_last = problem.u.x.array - problem.u_prev.x.array, t - t_prev
         problem.u_prev.x.array[:] = problem.u.x.array
