@@ -50,7 +50,7 @@ def run(count: int, fraction: float | None, seed: int, budget: float | None):
     axes = axes_for(count, fraction)
     centres = rng.random((count, 3)) * BOX
     quats = random_quaternions(count, rng)
-    res = relax(centres, quats, axes, axes, BOX, rng, time_limit=budget, max_iterations=10**7)
+    res = relax(centres, quats, axes, axes, BOX, rng, time_limit=budget, max_iterations=10**7, patience=None)
     seconds = time.perf_counter() - t0
     phi = float(ellipsoid_volume(axes).sum() / BOX.prod())
     return res, seconds, phi, axes

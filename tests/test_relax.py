@@ -244,3 +244,12 @@ def test_contact_sweep_conserves_momenta_of_particle_pairs():
     x = contact.point[k]
     u = v[j] + np.cross(w[j], x - centres[j]) - v[i] - np.cross(w[i], x - centres[i])
     assert u @ contact.normal[k] >= vrep[k] - 1e-12
+
+
+def test_stalled_packing_stops_after_patience():
+    centres, q, axes, box, rng = random_bed(60, 0.85, seed=11)
+    res = relax(centres, q, axes, axes, box, rng, patience=40, max_iterations=5000)
+    assert not res.converged and res.stalled and res.iterations < 5000
+    hist = res.overlap_count_history
+    best_at = int(np.argmin(hist))
+    assert res.iterations - best_at == 40 and np.all(hist[best_at + 1:] >= hist[best_at])

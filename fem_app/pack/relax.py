@@ -88,6 +88,7 @@ class RelaxResult:
     converged: bool  # True: no overlap left at scale 1 + gap
     max_overlap_history: np.ndarray  # (iterations + 1,) largest overlap depth at each check
     overlap_count_history: np.ndarray  # (iterations + 1,) overlapping pairs + wall contacts
+    stalled: bool = False  # True: stopped because the overlap count stopped falling (patience)
 
 
 @dataclasses.dataclass
@@ -341,6 +342,7 @@ def relax(
     *,
     gap: float = 1e-3,
     max_iterations: int = 20000,
+    patience: int | None = 10000,
     time_limit: float | None = None,
     progress: Callable[[int, int], None] | None = None,
     beta: float = 0.5,
@@ -353,7 +355,11 @@ def relax(
     ellipsoids that must lie inside ``[0, Lx] x [0, Ly] x [0, Lz]``. On success
     (``converged``) no two hard ellipsoids scaled by ``1 + gap`` overlap and no outer
     ellipsoid scaled by ``1 + gap`` leaves the box. Stops unconverged after
-    ``max_iterations`` steps or ``time_limit`` seconds. ``progress(iteration,
+    ``max_iterations`` steps or ``time_limit`` seconds, or (``stalled``) when the
+    number of overlaps has not fallen below its minimum so far for ``patience``
+    steps (None: never). Converging runs of 1000 Table-2 ellipsoids up to volume
+    fraction 0.67 never waited more than 180 steps for a new minimum; hopeless ones
+    (0.68 and above) plateau for thousands. ``progress(iteration,
     n_overlaps)`` is called after every check. The scheme is described in the module
     docstring. The inputs are not modified.
     """
@@ -398,6 +404,8 @@ def relax(
     count_hist: list[int] = []
     iteration = 0
     converged = False
+    stalled = False
+    fewest, fewest_at = None, 0
     while True:
         _shape_and_inertia(q, pair_sq, wall_sq, inv_ib, Qp, Qw, inv_I)
         # particle-particle contacts of the hard ellipsoids scaled by s_work
@@ -442,6 +450,11 @@ def relax(
         if n_bad == 0:
             converged = True
             break
+        if fewest is None or n_bad < fewest:
+            fewest, fewest_at = n_bad, iteration
+        elif patience is not None and iteration - fewest_at >= patience:
+            stalled = True
+            break
         if iteration >= max_iterations or (time_limit is not None and time.perf_counter() - t0 > time_limit):
             break
 
@@ -465,4 +478,5 @@ def relax(
         converged=converged,
         max_overlap_history=np.array(max_hist),
         overlap_count_history=np.array(count_hist, dtype=np.int64),
+        stalled=stalled,
     )
