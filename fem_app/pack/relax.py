@@ -332,6 +332,41 @@ def collision_impulse(
 _WALL_NORMALS = np.concatenate([-np.eye(3), np.eye(3)])  # outward normals of x=0,y=0,z=0,x=L,y=L,z=L
 
 
+def _pair_contacts(x, Q, neighbours, s_work, s_check):
+    """Overlapping pairs of the ellipsoids scaled by s_work (exact PW test) and their contacts.
+
+    Returns pairs (K, 2), contact points and normals (K, 3) (PW, from i to j), the
+    depths |r| (s/mu - 1) along the centre line at s = s_work and at s = s_check
+    (> 0: overlapping at that scale).
+    """
+    table = np.empty((len(neighbours), 9))
+    hit = overlap_kernel(x, Q, neighbours, s_work, table) if len(neighbours) else np.zeros(0, bool)
+    pairs, table = neighbours[hit], table[hit]
+    mu = np.sqrt(table[:, 0])
+    dist = np.linalg.norm(x[pairs[:, 1]] - x[pairs[:, 0]], axis=1)
+    apart = mu > 0  # coincident centres: table[:, 8] is the contact distance along x
+    safe_mu = np.where(apart, mu, 1.0)
+    depth = np.where(apart, dist * (s_work / safe_mu - 1.0), table[:, 8])
+    check = np.where(apart, dist * (s_check / safe_mu - 1.0), table[:, 8])
+    return pairs, table[:, 2:5], table[:, 5:8], depth, check
+
+
+def _wall_contacts(x, Q, box, s_work, s_check):
+    """Wall contacts of the ellipsoids scaled by s_work: support points on the six walls (eq. 4).
+
+    Returns particle indices (K,), contact points c + s Q n / sqrt(n^T Q n) and outward
+    wall normals n = +-e_k (K, 3), the penetration depths at s = s_work and s = s_check.
+    """
+    pen = wall_penetration(x, Q, box, s_work)
+    wi, wk = np.nonzero(pen > 0.0)
+    axis = wk % 3
+    sign = np.where(wk >= 3, 1.0, -1.0)
+    ext = np.sqrt(Q[wi, axis, axis])
+    points = x[wi] + s_work * sign[:, None] * Q[wi, :, axis] / ext[:, None]
+    depth = pen[wi, wk]
+    return wi, points, _WALL_NORMALS[wk], depth, depth - (s_work - s_check) * ext
+
+
 def relax(
     centres,
     quaternions,
@@ -414,34 +449,19 @@ def relax(
                 # rebuilt when a particle has moved by skin/2: no pair can have come into range
                 neighbours = candidate_pairs(x, radii + 0.5 * skin / s_work, s_work)
                 x_ref = x.copy()
-            cand = neighbours
-            table = np.empty((len(cand), 9))
-            hit = overlap_kernel(x, Qp, cand, s_work, table)
-            cand, table = cand[hit], table[hit]
-            mu = np.sqrt(table[:, 0])
-            dist = np.linalg.norm(x[cand[:, 1]] - x[cand[:, 0]], axis=1)
-            pair_depth = np.where(mu > 0, dist * (s_work / np.maximum(mu, 1e-300) - 1.0), table[:, 8])
-            pair_bad = mu < s_check
-            pair_check_depth = np.where(mu > 0, dist * (s_check / np.maximum(mu, 1e-300) - 1.0), table[:, 8])
+            pairs, pair_points, pair_normals, pair_depth, pair_check = _pair_contacts(
+                x, Qp, neighbours, s_work, s_check)
         else:
-            cand = np.empty((0, 2), dtype=np.int64)
-            table = np.empty((0, 9))
-            pair_depth = pair_check_depth = np.empty(0)
-            pair_bad = np.zeros(0, bool)
-        # wall contacts of the outer ellipsoids scaled by s_work
-        pen = wall_penetration(x, Qw, box, s_work)
-        wi, wk = np.nonzero(pen > 0.0)
-        ext = np.sqrt(np.einsum("nkk->nk", Qw))
-        axis = wk % 3
-        sign = np.where(wk >= 3, 1.0, -1.0)
-        wall_depth = pen[wi, wk]
-        wall_check_depth = wall_depth - (s_work - s_check) * ext[wi, axis]
-        wall_bad = wall_check_depth > 0.0
+            pairs, pair_points, pair_normals = np.empty((0, 2), np.int64), np.empty((0, 3)), np.empty((0, 3))
+            pair_depth = pair_check = np.empty(0)
+        wi, wall_points, wall_normals, wall_depth, wall_check = _wall_contacts(x, Qw, box, s_work, s_check)
+        pair_bad = pair_check > 0.0
+        wall_bad = wall_check > 0.0
 
         n_bad = int(pair_bad.sum() + wall_bad.sum())
         worst = max(
-            float(pair_check_depth[pair_bad].max()) if pair_bad.any() else 0.0,
-            float(wall_check_depth[wall_bad].max()) if wall_bad.any() else 0.0,
+            float(pair_check[pair_bad].max()) if pair_bad.any() else 0.0,
+            float(wall_check[wall_bad].max()) if wall_bad.any() else 0.0,
         )
         max_hist.append(worst)
         count_hist.append(n_bad)
@@ -458,12 +478,10 @@ def relax(
         if iteration >= max_iterations or (time_limit is not None and time.perf_counter() - t0 > time_limit):
             break
 
-        # support points of the walls: c + s Q n / sqrt(n^T Q n), n = +-e_k
-        wall_points = x[wi] + s_work * sign[:, None] * Qw[wi, :, axis] / ext[wi, axis][:, None]
-        ci = np.concatenate([cand[:, 0], wi]).astype(np.int64)
-        cj = np.concatenate([cand[:, 1], np.full(len(wi), -1)]).astype(np.int64)
-        points = np.ascontiguousarray(np.concatenate([table[:, 2:5], wall_points]))
-        normals = np.ascontiguousarray(np.concatenate([table[:, 5:8], _WALL_NORMALS[wk]]))
+        ci = np.concatenate([pairs[:, 0], wi]).astype(np.int64)
+        cj = np.concatenate([pairs[:, 1], np.full(len(wi), -1)]).astype(np.int64)
+        points = np.ascontiguousarray(np.concatenate([pair_points, wall_points]))
+        normals = np.ascontiguousarray(np.concatenate([pair_normals, wall_normals]))
         vrep = np.minimum(beta * np.concatenate([pair_depth, wall_depth]), vmax)
         order = rng.permutation(len(ci)).astype(np.int64)
         _resolve(order, ci, cj, points, normals, vrep, x, v, w, inv_m, inv_I)
