@@ -94,7 +94,8 @@ def test_spheres_exact_distance():
     assert np.allclose(pc.mu, d / (r1 + r2), rtol=1e-12)
     assert np.allclose(pc.F, (d / (r1 + r2)) ** 2, rtol=1e-12)
     assert np.allclose(pc.depth, r1 + r2 - d, atol=1e-12)
-    assert np.allclose(pc.lam, r1 / (r1 + r2), atol=1e-9)  # maximiser of lam(1-lam)/((1-lam) r1^2 + lam r2^2)
+    # lambda* maximises lam (1 - lam) / ((1 - lam) r1^2 + lam r2^2): r1 / (r1 + r2)
+    assert np.allclose(pc.lam, r1 / (r1 + r2), rtol=0, atol=1e-12)
     assert np.allclose(pc.normal, (c2 - c1) / d[:, None], atol=1e-12)
     # contact of the pair scaled by mu: on the centre line at distance mu r1 from c1
     assert np.allclose(pc.point, c1 + (c2 - c1) * (r1 / (r1 + r2))[:, None], atol=1e-12)
@@ -186,7 +187,7 @@ def test_swapping_the_pair():
     Q1, Q2 = shape_matrices(a1, R1), shape_matrices(a2, R2)
     p, s = pw_contact(c1, Q1, c2, Q2), pw_contact(c2, Q2, c1, Q1)
     assert np.allclose(s.F, p.F, rtol=1e-12)
-    assert np.allclose(s.lam, 1 - p.lam, atol=1e-9)
+    assert np.allclose(s.lam, 1 - p.lam, rtol=0, atol=1e-11)
     assert np.allclose(s.point, p.point, atol=1e-10)
     assert np.allclose(s.normal, -p.normal, atol=1e-10)
     assert np.allclose(s.depth, p.depth, atol=1e-12)

@@ -247,7 +247,8 @@ def pw_contact(r1, Q1, r2, Q2) -> PWContact:
     """Perram-Wertheim contact function of M pairs: centres r (M, 3), shape matrices Q (M, 3, 3).
 
     Exact up to round-off: lambda* is the root of f'(lambda) in (0, 1) found by
-    Newton's method safeguarded by bisection to |d lambda| <= 1e-15 (see the module
+    Newton's method safeguarded by bisection; it stops when the Newton step is below 1e-13,
+    so by quadratic convergence lambda* is accurate to round-off (see the module
     docstring for f, f' and f''). Coincident centres give F = 0, the normal e_x and
     as depth the contact distance along e_x.
     """
