@@ -12,6 +12,8 @@
    rise in steps of 0.05 from 0.40 until one fails, then in steps of 0.01 from the
    last success. Every success is re-checked: no two ellipsoids overlap (exact
    Perram-Wertheim test on all bounding-sphere candidates) and none leaves the box.
+   The P2 order parameters of the long axes show whether the relaxation left the
+   orientations isotropic (0 within about +-0.015 x 3 for 1000 particles).
 
 Usage: .venv/bin/python bench/bench_pack.py [--budget SECONDS] [--seed S] [--skip-max]
 """
@@ -66,6 +68,13 @@ def verify(res, axes) -> str:
     return "verified: no overlaps, all inside"
 
 
+def orientation_order(res) -> str:
+    """P2 order parameters <3/2 cos^2 - 1/2> of the long axes against x, y, z (isotropic: 0 +- ~0.015)."""
+    long_axes = quat_to_matrix(res.quaternions)[:, :, 0]
+    p2 = np.mean(1.5 * long_axes**2 - 0.5, axis=0)
+    return "long-axis order P2 vs x, y, z: " + ", ".join(f"{v:+.3f}" for v in p2)
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--budget", type=float, default=120.0, help="time budget per target fraction (s)")
@@ -82,7 +91,7 @@ def main(argv=None) -> None:
         res, seconds, phi, axes = run(count, 0.25, args.seed, None)
         print(f"  N = {count:5d}: {seconds:6.3f} s, {res.iterations:5d} iterations, "
               f"{res.overlap_count_history[0]:5d} initial overlaps, converged = {res.converged}; {verify(res, axes)}")
-        print(f"           semi-axes {axes[0, 0]:.4f} {axes[0, 1]:.4f} {axes[0, 2]:.4f}")
+        print(f"           semi-axes {axes[0, 0]:.4f} {axes[0, 1]:.4f} {axes[0, 2]:.4f}; {orientation_order(res)}")
     res, seconds, phi, axes = run(1000, None, args.seed, None)
     print(f"  N =  1000 at the Table-2 size itself (phi = {phi:.3f}): {seconds:6.3f} s, {res.iterations} iterations, "
           f"converged = {res.converged}; {verify(res, axes)}")
@@ -95,7 +104,7 @@ def main(argv=None) -> None:
     def attempt(fraction: float) -> bool:
         nonlocal best
         res, seconds, phi, axes = run(1000, fraction, args.seed, args.budget)
-        status = verify(res, axes) if res.converged else "not converged"
+        status = f"{verify(res, axes)}; {orientation_order(res)}" if res.converged else "not converged"
         print(f"  phi = {phi:.2f}: {seconds:7.2f} s, {res.iterations:6d} iterations, "
               f"{res.overlap_count_history[-1]:4d} overlaps left; {status}", flush=True)
         ok = res.converged and status.startswith("verified")
