@@ -14,11 +14,11 @@ from mpi4py import MPI
 
 from fem_app.compress.contact.hertz import squeeze_two_spheres
 
-LEVELS = [  # (h_bulk, h_pole, grade distance) in units of R
-    (0.4, 0.03, 0.15),
-    (0.3, 0.02, 0.12),
-    (0.2, 0.015, 0.1),
-    (0.15, 0.01, 0.08),
+LEVELS = [  # (h_bulk, h_pole, grade distance) in units of R: sizes shrink by 3/4 then 2/3
+    (0.4, 0.06, 0.25),
+    (0.3, 0.045, 0.25),
+    (0.2, 0.03, 0.25),
+    (0.15, 0.0225, 0.25),
 ]
 
 

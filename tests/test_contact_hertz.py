@@ -10,7 +10,7 @@ from mpi4py import MPI
 
 from fem_app.compress.contact.hertz import hertz_stack_force, squeeze_two_spheres
 
-COARSE = dict(h_bulk=0.4, h_pole=0.03, grade=0.15)
+COARSE = dict(h_bulk=0.4, h_pole=0.06, grade=0.25)
 
 
 @pytest.fixture(scope="module")
@@ -36,8 +36,8 @@ def test_sphere_contact_force_balances_the_planes(runs):
 def test_force_follows_hertz_on_the_coarse_mesh(runs):
     o = runs[0]
     ratio = np.array(o["sphere"]) / np.array(o["hertz"])
-    # P1 on 6.5k tets is stiff: 10-35 % above Hertz (the bench shows the error falling with refinement)
-    assert np.all(ratio > 1.0) and np.all(ratio < 1.4)
+    # P1 on 4.6k tets is stiff: 15-23 % above Hertz measured (the bench shows the error falling with refinement)
+    assert np.all(ratio > 1.0) and np.all(ratio < 1.3)
     # the force grows like D^(3/2): the log-slope between the two steps is 1.5 to within the same error
     slope = np.log(o["sphere"][1] / o["sphere"][0]) / np.log(o["travel"][1] / o["travel"][0])
     assert 1.4 < slope < 1.75
@@ -66,7 +66,7 @@ def test_swapping_the_spheres_changes_nothing(runs):
 @pytest.mark.slow
 def test_hertz_error_falls_with_refinement():
     errs = []
-    for mesh in (COARSE, dict(h_bulk=0.3, h_pole=0.02, grade=0.12)):
+    for mesh in (COARSE, dict(h_bulk=0.3, h_pole=0.045, grade=0.25)):
         o = squeeze_two_spheres(MPI.COMM_WORLD, travel=0.04, steps=2, **mesh)
         errs.append(abs(o["sphere"][-1] / o["hertz"][-1] - 1))
     assert errs[1] < errs[0]

@@ -141,7 +141,7 @@ def _axis_dofs(V, R):
     return np.concatenate([3 * on, 3 * on + 1])
 
 
-def squeeze_two_spheres(comm, R=1.0, E=1.0e3, nu=0.3, travel=0.04, steps=4, h_bulk=0.4, h_pole=0.03, grade=0.15,
+def squeeze_two_spheres(comm, R=1.0, E=1.0e3, nu=0.3, travel=0.04, steps=4, h_bulk=0.4, h_pole=0.06, grade=0.25,
                         friction=0.0, gamma0=50.0, swap=False, max_passes=6, tol=1e-3, regularisation=1e-4,
                         plane_friction=None, pin_axis=True):
     """Run the stack; returns a dict of per-step travel, plate/bottom/sphere-sphere forces, Newton data.

@@ -41,8 +41,9 @@ def contact_kernel(xa, gphi, phi, N, w0, yb, lam, n, dua, dub, mu, lmbda, gamma,
     """Residual (R) and Jacobian (K) blocks of every contact point (module docstring).
 
     Shapes: xa, gphi, dua (nq,4,3); phi (nq,4); N, n (nq,3); w0, mu, lmbda, gamma (nq,);
-    yb, dub (nq,3,3); lam (nq,3). Outputs res (nq,21), jac (nq,21,21), out_p, out_g (nq,),
-    out_state (nq,) in {INACTIVE, STICK, SLIP}.
+    yb, dub (nq,3,3); lam (nq,3). Outputs res (nq,21), jac (nq,21,21) (only if want_jac),
+    out_p, out_g (nq,), out_state (nq,) in {INACTIVE, STICK, SLIP}. Points with p = 0 get
+    zero res/jac (they are exactly zero there) without computing A.
     """
     nq = xa.shape[0]
     P = np.empty((3, 3))
@@ -50,36 +51,20 @@ def contact_kernel(xa, gphi, phi, N, w0, yb, lam, n, dua, dub, mu, lmbda, gamma,
     F = np.empty((3, 3))
     Jm = np.zeros((3, 21))
     B = np.zeros((3, 21))
+    eye = np.eye(3)
+    x = np.empty(3)
+    y = np.empty(3)
+    du = np.empty(3)
     for q in range(nq):
-        # deformation gradient, traction and its derivative
         for i in range(3):
             for jj in range(3):
                 s = 0.0
                 for a in range(4):
                     s += xa[q, a, i] * gphi[q, a, jj]
                 F[i, jj] = s
-        stress_and_tangent(F, mu[q], lmbda[q], law, P, A)
-        T = P @ N[q]
-        # AN[i, k, L] = A[i, J, k, L] N_J
-        B[:, :] = 0.0
-        for a in range(4):
-            for i in range(3):
-                for k in range(3):
-                    s = 0.0
-                    for jj in range(3):
-                        for ll in range(3):
-                            s += A[i, jj, k, ll] * N[q, jj] * gphi[q, a, ll]
-                    B[i, 3 * a + k] = s
-        Jm[:, :] = 0.0
-        for i in range(3):
-            for a in range(4):
-                Jm[i, 3 * a + i] = phi[q, a]
-            for j in range(3):
-                Jm[i, 12 + 3 * j + i] = -lam[q, j]
-        # gap and pressure
-        x = np.zeros(3)
-        y = np.zeros(3)
-        du = np.zeros(3)
+        x[:] = 0.0
+        y[:] = 0.0
+        du[:] = 0.0
         for a in range(4):
             x += phi[q, a] * xa[q, a]
             du += phi[q, a] * dua[q, a]
@@ -88,32 +73,61 @@ def contact_kernel(xa, gphi, phi, N, w0, yb, lam, n, dua, dub, mu, lmbda, gamma,
             du -= lam[q, j] * dub[q, j]
         nq_ = n[q]
         g = (y - x) @ nq_
+        out_g[q] = g
+        stress_and_tangent(F, mu[q], lmbda[q], law, P, A, want_jac)
+        T = P @ N[q]
         Tn = T @ nq_
         ptrial = -Tn - gamma[q] * g
-        p = ptrial if ptrial > 0.0 else 0.0
-        H = 1.0 if ptrial > 0.0 else 0.0
-        Pt = np.eye(3) - np.outer(nq_, nq_)
-        dp = H * (gamma[q] * (nq_ @ Jm) - nq_ @ B)
+        if not ptrial > 0.0:  # inactive (or NaN from an inverted cell: no contact force)
+            res[q, :] = 0.0
+            if want_jac:
+                jac[q, :, :] = 0.0
+            out_p[q] = 0.0
+            out_state[q] = INACTIVE
+            continue
+        p = ptrial
+        Jm[:, :] = 0.0
+        for i in range(3):
+            for a in range(4):
+                Jm[i, 3 * a + i] = phi[q, a]
+            for j in range(3):
+                Jm[i, 12 + 3 * j + i] = -lam[q, j]
+        if want_jac:
+            # B[:, 3a + k] = DT[e_k phi_a] = A[i, J, k, L] N_J grad phi_a,L
+            B[:, :] = 0.0
+            for a in range(4):
+                for i in range(3):
+                    for k in range(3):
+                        s = 0.0
+                        for jj in range(3):
+                            for ll in range(3):
+                                s += A[i, jj, k, ll] * N[q, jj] * gphi[q, a, ll]
+                        B[i, 3 * a + k] = s
+        Pt = eye - np.outer(nq_, nq_)
         Lam = p * nq_
-        dLam = np.outer(nq_, dp)
-        state = STICK if p > 0.0 else INACTIVE
-        if fric > 0.0 and p > 0.0:
+        if want_jac:
+            dp = gamma[q] * (nq_ @ Jm) - nq_ @ B
+            dLam = np.outer(nq_, dp)
+        state = STICK
+        if fric > 0.0:
             qv = Pt @ (gamma[q] * du - T)
-            dq = Pt @ (gamma[q] * Jm - B)
             qn = np.sqrt(qv @ qv)
             fp = fric * p
+            if want_jac:
+                dq = Pt @ (gamma[q] * Jm - B)
             if qn <= fp:
                 Lam += qv
-                dLam += dq
+                if want_jac:
+                    dLam += dq
             else:
                 state = SLIP
                 qh = qv / qn
                 Lam += fp * qh
-                dLam += (fp / qn) * ((np.eye(3) - np.outer(qh, qh)) @ dq) + fric * np.outer(qh, dp)
+                if want_jac:
+                    dLam += (fp / qn) * ((eye - np.outer(qh, qh)) @ dq) + fric * np.outer(qh, dp)
         wq = 0.5 * w0[q]
         res[q, :] = wq * (Jm.T @ Lam)
         if want_jac:
             jac[q, :, :] = wq * (Jm.T @ dLam)
         out_p[q] = p
-        out_g[q] = g
         out_state[q] = state

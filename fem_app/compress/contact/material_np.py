@@ -44,8 +44,8 @@ def _inv3(F):
 
 
 @numba.njit(cache=True)
-def stress_and_tangent(F, mu, lmbda, law, P, A):
-    """Fill P (3,3) and A (3,3,3,3) for deformation gradient F (equations NH-P/NH-A or SVK-P/SVK-A).
+def stress_and_tangent(F, mu, lmbda, law, P, A, want_A=True):
+    """Fill P (3,3) and, if ``want_A``, A (3,3,3,3) for F (equations NH-P/NH-A or SVK-P/SVK-A).
 
     Returns det F. For Neo-Hookean with det F <= 0 the energy is undefined: P and A are set
     to NaN so the caller's Newton step is rejected.
@@ -61,6 +61,8 @@ def stress_and_tangent(F, mu, lmbda, law, P, A):
         for i in range(3):
             for jj in range(3):
                 P[i, jj] = mu * F[i, jj] + c * Finv[jj, i]
+        if not want_A:
+            return J
         for i in range(3):
             for jj in range(3):
                 for k in range(3):
@@ -78,6 +80,11 @@ def stress_and_tangent(F, mu, lmbda, law, P, A):
     for i in range(3):
         S[i, i] += lmbda * trE
     P[:, :] = F @ S
+    J = F[0, 0] * (F[1, 1] * F[2, 2] - F[1, 2] * F[2, 1]) - F[0, 1] * (F[1, 0] * F[2, 2] - F[1, 2] * F[2, 0]) + F[
+        0, 2
+    ] * (F[1, 0] * F[2, 1] - F[1, 1] * F[2, 0])
+    if not want_A:
+        return J
     B = F @ F.T
     for i in range(3):
         for jj in range(3):
@@ -89,9 +96,6 @@ def stress_and_tangent(F, mu, lmbda, law, P, A):
                     if jj == ll:
                         v += mu * B[i, k]
                     A[i, jj, k, ll] = v
-    J = F[0, 0] * (F[1, 1] * F[2, 2] - F[1, 2] * F[2, 1]) - F[0, 1] * (F[1, 0] * F[2, 2] - F[1, 2] * F[2, 0]) + F[
-        0, 2
-    ] * (F[1, 0] * F[2, 1] - F[1, 1] * F[2, 0])
     return J
 
 

@@ -76,7 +76,7 @@ class ParticleContact:
     """
 
     def __init__(self, mesh, cell_tags, facet_tags, V, youngs_modulus, poisson_ratio, friction=0.0, gamma0=50.0,
-                 theta=0, law="neo_hookean", quadrature_degree=4, margin=1.0, cos_min=0.7, shell_offset=None):
+                 theta=0, law="neo_hookean", quadrature_degree=4, margin=0.5, cos_min=0.7, shell_offset=None):
         if theta != 0:
             raise ConfigError("particle contact: only nitsche_theta = 0 is implemented for particle pairs; set it to 0")
         if friction < 0:
@@ -237,59 +237,74 @@ class ParticleContact:
 
     # -- evaluation -------------------------------------------------------------
     def _evaluate(self, u, u_prev, want_jac: bool, only=None):
+        """Kernel outputs for the points ``only`` (all by default): res, jac, p, g, state.
+
+        With ``want_jac`` the kernel runs twice: residual-only on all points, then with the
+        Jacobian on the active ones (p > 0); ``jac`` then holds the blocks of
+        ``sel[active]`` and the returned ``active`` lists those point indices.
+        """
         if self._pts is None:
             raise RuntimeError("ParticleContact.search(u, u_prev) must be called before evaluating contact terms")
         u.x.scatter_forward()
         pts, Wd = self._pts, self._W
         W = Wd["W"]
-        sel = np.arange(len(pts["fi"])) if only is None else only
+        sel = np.arange(len(pts["fi"])) if only is None else np.asarray(only)
         uW = self._working_values(u)
         dW = uW - self._working_values(u_prev)
         xW = W.X + uW
-        fi, qi, fj = pts["fi"][sel], pts["qi"][sel], pts["fj"][sel]
-        r = np.arange(len(fj))
-        fvj = Wd["fv"][fj]
-        npt = len(fi)
-        res = np.zeros((npt, 21))
-        jac = np.zeros((npt, 21, 21) if want_jac else (1, 21, 21))
-        p, g, state = np.zeros(npt), np.zeros(npt), np.zeros(npt, dtype=np.int64)
-        if npt:
-            gamma = self.gamma0 * W.E[fi] / Wd["h"][fi]
-            w0 = self.qw[qi] * 2.0 * Wd["area"][fi]
-            contact_kernel(
-                np.ascontiguousarray(xW[fi]), np.ascontiguousarray(Wd["gphi"][fi]),
-                np.ascontiguousarray(Wd["phi"][fi, qi]), np.ascontiguousarray(Wd["N"][fi]), w0,
-                np.ascontiguousarray(xW[fj[:, None], fvj]), np.ascontiguousarray(pts["lam"][sel]),
-                np.ascontiguousarray(pts["n"][sel]), np.ascontiguousarray(dW[fi]),
-                np.ascontiguousarray(dW[fj[:, None], fvj]), W.mu[fi], W.lmbda[fi], gamma, self.friction,
-                self.law, want_jac, res, jac, p, g, state,
-            )
-            del r
-        return res, jac, p, g, state
+
+        def run(idx, jac_wanted):
+            fi, qi, fj = pts["fi"][idx], pts["qi"][idx], pts["fj"][idx]
+            fvj = Wd["fv"][fj]
+            npt = len(fi)
+            res = np.zeros((npt, 21))
+            jac = np.zeros((npt, 21, 21) if jac_wanted else (1, 21, 21))
+            p, g, state = np.zeros(npt), np.zeros(npt), np.zeros(npt, dtype=np.int64)
+            if npt:
+                contact_kernel(
+                    np.ascontiguousarray(xW[fi]), np.ascontiguousarray(Wd["gphi"][fi]),
+                    np.ascontiguousarray(Wd["phi"][fi, qi]), np.ascontiguousarray(Wd["N"][fi]),
+                    self.qw[qi] * 2.0 * Wd["area"][fi],
+                    np.ascontiguousarray(xW[fj[:, None], fvj]), np.ascontiguousarray(pts["lam"][idx]),
+                    np.ascontiguousarray(pts["n"][idx]), np.ascontiguousarray(dW[fi]),
+                    np.ascontiguousarray(dW[fj[:, None], fvj]), W.mu[fi], W.lmbda[fi],
+                    self.gamma0 * W.E[fi] / Wd["h"][fi], self.friction, self.law, jac_wanted, res, jac, p, g, state,
+                )
+            return res, jac, p, g, state
+
+        res, _, p, g, state = run(sel, False)
+        if not want_jac:
+            return res, None, p, g, state, None
+        active = sel[p > 0]
+        _, jac, _, _, _ = run(active, True)
+        return res, jac, p, g, state, active
 
     def add_residual(self, b, u, u_prev) -> None:
         """Add the contact residual (kernels.py, R) to ``b``: a PETSc Vec or its ghosted local array.
 
         Only owned rows are written, so a following ``ghostUpdate(ADD, REVERSE)`` is harmless.
         """
-        res, _, _, _, _ = self._evaluate(u, u_prev, want_jac=False)
-        local_nodes = self._pts["nodes"] - self.owned_range[0]
+        res, _, p, _, _, _ = self._evaluate(u, u_prev, want_jac=False)
+        act = p > 0
+        local_nodes = self._pts["nodes"][act] - self.owned_range[0]
+        owned, res = self._pts["owned"][act], res[act]
         if hasattr(b, "localForm"):
             with b.localForm() as bl:
-                assembly.add_vector(bl.array, local_nodes, self._pts["owned"], res)
+                assembly.add_vector(bl.array, local_nodes, owned, res)
         else:
-            assembly.add_vector(b, local_nodes, self._pts["owned"], res)
+            assembly.add_vector(b, local_nodes, owned, res)
 
     def add_jacobian(self, A, u, u_prev) -> None:
         """Add the contact Jacobian blocks (kernels.py, K) to ``A`` with ADD_VALUES (global indices).
 
-        On a matrix not yet assembled, zero blocks are first written at every candidate
-        coupling, so the first final assembly keeps all of them.
+        Only active points (p > 0) have nonzero blocks and are written. On a matrix not
+        yet assembled, zero blocks are first written at every candidate coupling, so the
+        first final assembly keeps all of them (later assemblies keep the slots).
         """
-        _, jac, _, _, _ = self._evaluate(u, u_prev, want_jac=True)
+        _, jac, _, _, _, active = self._evaluate(u, u_prev, want_jac=True)
         if not A.assembled and self.keys is not None:
             assembly.write_zero_blocks(A, self.keys, self.n_global)
-        assembly.add_blocks(A, self._pts["nodes"], self._pts["owned"], jac)
+        assembly.add_blocks(A, self._pts["nodes"][active], self._pts["owned"][active], jac)
 
     def create_matrix(self, J_form):
         """A PETSc matrix with the pattern of ``J_form`` plus all candidate couplings, nonzeros checked."""
@@ -323,7 +338,7 @@ class ParticleContact:
         """
         u_prev = u if u_prev is None else u_prev
         own = np.flatnonzero(self._pts["own_facet"])
-        res, _, p, g, state = self._evaluate(u, u_prev, want_jac=False, only=own)
+        res, _, p, g, state, _ = self._evaluate(u, u_prev, want_jac=False, only=own)
         W = self._W["W"]
         fi, fj = self._pts["fi"][own], self._pts["fj"][own]
         act = p > 0
@@ -360,7 +375,7 @@ class ParticleContact:
 
         u_prev = u if u_prev is None else u_prev
         own = np.flatnonzero(self._pts["own_facet"])
-        _, _, p, _, _ = self._evaluate(u, u_prev, want_jac=False, only=own)
+        _, _, p, _, _, _ = self._evaluate(u, u_prev, want_jac=False, only=own)
         fi, qi = self._pts["fi"][own], self._pts["qi"][own]
         S = pressure.function_space
         sdofs = S.dofmap.list.array.reshape(-1, 4)[self._cells]
