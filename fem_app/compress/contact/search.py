@@ -4,11 +4,11 @@
    the margin delta; candidate body pairs from a cKDTree on box centres
    (``query_pairs`` with r = 2 r_max + delta, r_max the largest box half-diagonal),
    then the exact box-overlap test. A body is never paired with itself.
-2. Mid phase (facets): points outside the inflated boxes of their body's partners are
-   dropped; cKDTrees over facet centroids and points, grouped in size classes, give with
-   ``sparse_distance_matrix`` (radius delta + rho, rho the centroid-to-vertex distance)
-   the (point, facet) candidates; same-body facets and facets of body pairs rejected by
-   the broad phase are dropped.
+2. Mid phase (facets): for each candidate body pair and direction, the points of one
+   body inside the other's inflated box are queried against cKDTrees of the other body's
+   facet centroids (one per facet size class) with ``sparse_distance_matrix`` (radius
+   delta + rho, rho the centroid-to-vertex distance): (point, facet) candidates, never of
+   the same body.
 3. Narrow phase (numba): the closest point y on each candidate P1 triangle (Ericson,
    Real-Time Collision Detection, 2005, sec. 5.1.5: Voronoi regions of vertices, edges
    and face), with barycentrics (the P1 basis values at Y). The closest facet wins (ties
@@ -31,42 +31,49 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 
-@numba.njit(cache=True)
-def closest_point_triangle(p, a, b, c):
-    """Closest point of triangle (a, b, c) to p and its barycentrics (l_a, l_b, l_c) (Ericson 5.1.5)."""
-    ab = b - a
-    ac = c - a
-    ap = p - a
-    d1 = ab @ ap
-    d2 = ac @ ap
+@numba.njit(cache=True, inline="always")
+def _closest(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
+    """Barycentrics (l_a, l_b, l_c) of the point of triangle abc closest to p (Ericson 5.1.5), scalar form."""
+    abx, aby, abz = bx - ax, by - ay, bz - az
+    acx, acy, acz = cx - ax, cy - ay, cz - az
+    apx, apy, apz = px - ax, py - ay, pz - az
+    d1 = abx * apx + aby * apy + abz * apz
+    d2 = acx * apx + acy * apy + acz * apz
     if d1 <= 0.0 and d2 <= 0.0:
-        return a.copy(), 1.0, 0.0, 0.0
-    bp = p - b
-    d3 = ab @ bp
-    d4 = ac @ bp
+        return 1.0, 0.0, 0.0
+    bpx, bpy, bpz = px - bx, py - by, pz - bz
+    d3 = abx * bpx + aby * bpy + abz * bpz
+    d4 = acx * bpx + acy * bpy + acz * bpz
     if d3 >= 0.0 and d4 <= d3:
-        return b.copy(), 0.0, 1.0, 0.0
+        return 0.0, 1.0, 0.0
     vc = d1 * d4 - d3 * d2
     if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
         v = d1 / (d1 - d3)
-        return a + v * ab, 1.0 - v, v, 0.0
-    cp = p - c
-    d5 = ab @ cp
-    d6 = ac @ cp
+        return 1.0 - v, v, 0.0
+    cpx, cpy, cpz = px - cx, py - cy, pz - cz
+    d5 = abx * cpx + aby * cpy + abz * cpz
+    d6 = acx * cpx + acy * cpy + acz * cpz
     if d6 >= 0.0 and d5 <= d6:
-        return c.copy(), 0.0, 0.0, 1.0
+        return 0.0, 0.0, 1.0
     vb = d5 * d2 - d1 * d6
     if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
         w = d2 / (d2 - d6)
-        return a + w * ac, 1.0 - w, 0.0, w
+        return 1.0 - w, 0.0, w
     va = d3 * d6 - d5 * d4
     if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
         w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-        return b + w * (c - b), 0.0, 1.0 - w, w
+        return 0.0, 1.0 - w, w
     denom = 1.0 / (va + vb + vc)
     v = vb * denom
     w = vc * denom
-    return a + ab * v + ac * w, 1.0 - v - w, v, w
+    return 1.0 - v - w, v, w
+
+
+@numba.njit(cache=True)
+def closest_point_triangle(p, a, b, c):
+    """Closest point of triangle (a, b, c) to p and its barycentrics (l_a, l_b, l_c) (Ericson 5.1.5)."""
+    la, lb, lc = _closest(p[0], p[1], p[2], a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2])
+    return la * a + lb * b + lc * c, la, lb, lc
 
 
 @numba.njit(cache=True)
@@ -79,56 +86,68 @@ def _narrow(qp_x, qp_n, qp_delta, qp_h, offsets, cand_f, tri, tri_n, cos_min, be
     an edge, the facets around a vertex), so a point beside an edge is not taken as inside.
     """
     nq = qp_x.shape[0]
+    kmax = 0
+    for q in range(nq):
+        kmax = max(kmax, offsets[q + 1] - offsets[q])
+    dist = np.empty(kmax)
+    ys = np.empty((kmax, 3))
+    bs = np.empty((kmax, 3))
     for q in range(nq):
         k0, k1 = offsets[q], offsets[q + 1]
         if k1 == k0:
             continue
-        x = qp_x[q]
+        px, py, pz = qp_x[q, 0], qp_x[q, 1], qp_x[q, 2]
         tol = 1e-9 * qp_h[q]
         dmin = np.inf
-        dist = np.empty(k1 - k0)
-        ys = np.empty((k1 - k0, 3))
-        bs = np.empty((k1 - k0, 3))
         for k in range(k0, k1):
             f = cand_f[k]
-            y, la, lb, lc = closest_point_triangle(x, tri[f, 0], tri[f, 1], tri[f, 2])
-            d = y - x
-            dk = np.sqrt(d @ d)
-            dist[k - k0] = dk
-            ys[k - k0] = y
-            bs[k - k0, 0] = la
-            bs[k - k0, 1] = lb
-            bs[k - k0, 2] = lc
+            t = tri[f]
+            la, lb, lc = _closest(px, py, pz, t[0, 0], t[0, 1], t[0, 2], t[1, 0], t[1, 1], t[1, 2],
+                                  t[2, 0], t[2, 1], t[2, 2])
+            yx = la * t[0, 0] + lb * t[1, 0] + lc * t[2, 0]
+            yy = la * t[0, 1] + lb * t[1, 1] + lc * t[2, 1]
+            yz = la * t[0, 2] + lb * t[1, 2] + lc * t[2, 2]
+            dk = np.sqrt((yx - px) ** 2 + (yy - py) ** 2 + (yz - pz) ** 2)
+            j = k - k0
+            dist[j] = dk
+            ys[j, 0], ys[j, 1], ys[j, 2] = yx, yy, yz
+            bs[j, 0], bs[j, 1], bs[j, 2] = la, lb, lc
             if dk < dmin:
                 dmin = dk
         if dmin >= qp_delta[q]:
             continue
-        pn = np.zeros(3)
+        pnx, pny, pnz = 0.0, 0.0, 0.0
         kbest = -1
         albest = -1.0
         for k in range(k0, k1):
-            if dist[k - k0] <= dmin + tol:
+            j = k - k0
+            if dist[j] <= dmin + tol:
                 f = cand_f[k]
-                pn += tri_n[f]
-                al = abs((ys[k - k0] - x) @ tri_n[f])
+                pnx += tri_n[f, 0]
+                pny += tri_n[f, 1]
+                pnz += tri_n[f, 2]
+                al = abs((ys[j, 0] - px) * tri_n[f, 0] + (ys[j, 1] - py) * tri_n[f, 1] + (ys[j, 2] - pz) * tri_n[f, 2])
                 if al > albest:
                     albest = al
                     kbest = k
-        pn /= np.sqrt(pn @ pn)
-        if qp_n[q] @ pn >= 0.0:
+        pl = np.sqrt(pnx * pnx + pny * pny + pnz * pnz)
+        pnx, pny, pnz = pnx / pl, pny / pl, pnz / pl
+        if qp_n[q, 0] * pnx + qp_n[q, 1] * pny + qp_n[q, 2] * pnz >= 0.0:
             continue
-        d = ys[kbest - k0] - x
+        j = kbest - k0
+        dx, dy, dz = ys[j, 0] - px, ys[j, 1] - py, ys[j, 2] - pz
+        dn = dx * pnx + dy * pny + dz * pnz
         tiny = dmin <= 1e-8 * qp_h[q]
-        if not tiny and abs(d @ pn) < cos_min * dmin:
+        if not tiny and abs(dn) < cos_min * dmin:
             continue
         best_f[q] = cand_f[kbest]
-        best_bary[q] = bs[kbest - k0]
+        best_bary[q, 0], best_bary[q, 1], best_bary[q, 2] = bs[j, 0], bs[j, 1], bs[j, 2]
         if tiny:
-            best_n[q] = -pn
+            best_n[q, 0], best_n[q, 1], best_n[q, 2] = -pnx, -pny, -pnz
             best_g[q] = 0.0
         else:
-            s = 1.0 if (-d) @ pn > 0.0 else -1.0
-            best_n[q] = s * d / dmin
+            s = 1.0 if -dn > 0.0 else -1.0
+            best_n[q, 0], best_n[q, 1], best_n[q, 2] = s * dx / dmin, s * dy / dmin, s * dz / dmin
             best_g[q] = s * dmin
 
 
@@ -168,44 +187,53 @@ def _size_classes(values: np.ndarray, ratio: float = 2.0) -> np.ndarray:
 def _candidates(qp_x, qp_body, qp_delta, tri, tri_body, bpairs, lo, hi, ids):
     """(point, facet) candidate pairs of the mid phase (module docstring, step 2).
 
-    Points are first restricted to those inside the box (inflated by their margin) of a
-    body paired with theirs; points and facets are then grouped in size classes (margin,
-    and centroid-to-vertex radius rho, each within a factor 2) so every tree query uses a
-    radius close to the points' own delta + rho instead of the global maximum.
+    For every candidate body pair (a, b) and each direction: the points of a inside b's box
+    inflated by their margin are queried (``sparse_distance_matrix``) against cKDTrees of
+    b's facet centroids, one tree per facet size class (centroid-to-vertex radius rho within
+    a factor 2), with radius max(delta) + max(rho) of that class. Only facets of the other
+    body of a candidate pair are ever visited, so self-contact never enters.
     """
     slot = {int(b): k for k, b in enumerate(ids)}
-    relevant = np.zeros(len(qp_x), dtype=bool)
-    order = np.argsort(qp_body, kind="stable")
-    qb_sorted = qp_body[order]
-    bodies, starts = np.unique(qb_sorted, return_index=True)
-    ends = np.r_[starts[1:], len(order)]
-    span = {int(b): order[s:e] for b, s, e in zip(bodies, starts, ends)}
-    for a, b in bpairs:
-        for p, q in ((a, b), (b, a)):
-            idx = span.get(int(p))
-            if idx is None:
-                continue
-            k = slot[int(q)]
-            d = qp_delta[idx, None]
-            inside = np.all((qp_x[idx] >= lo[k] - d) & (qp_x[idx] <= hi[k] + d), axis=1)
-            relevant[idx[inside]] = True
-    qsel = np.flatnonzero(relevant)
-    if len(qsel) == 0:
-        return np.zeros(0, np.int64), np.zeros(0, np.int64)
     cen = tri.mean(axis=1)
     rho = np.linalg.norm(tri - cen[:, None, :], axis=2).max(axis=1)
     fclass = _size_classes(rho)
-    qclass = _size_classes(qp_delta[qsel])
+
+    def groups(keys):
+        order = np.argsort(keys, kind="stable")
+        uk, st = np.unique(keys[order], return_index=True)
+        en = np.r_[st[1:], len(order)]
+        return {int(k): order[s:e] for k, s, e in zip(uk, st, en)}
+
+    q_of_body = groups(qp_body)
+    f_of_body = groups(tri_body)
+    trees = {}
+
+    def facet_trees(body):
+        if body not in trees:
+            fs = f_of_body.get(body, np.zeros(0, np.int64))
+            trees[body] = [(fs[fclass[fs] == c], cKDTree(cen[fs[fclass[fs] == c]]), float(rho[fs[fclass[fs] == c]].max()))
+                           for c in np.unique(fclass[fs])]
+        return trees[body]
+
     out_q, out_f = [], []
-    for qc in np.unique(qclass):
-        qs = qsel[qclass == qc]
-        qtree = cKDTree(qp_x[qs])
-        dq = float(qp_delta[qs].max())
-        for fc in np.unique(fclass):
-            fs = np.flatnonzero(fclass == fc)
-            sdm = qtree.sparse_distance_matrix(cKDTree(cen[fs]), dq + float(rho[fs].max()), output_type="ndarray")
-            out_q.append(qs[sdm["i"]])
-            out_f.append(fs[sdm["j"]])
+    for a, b in bpairs:
+        for p, q in ((int(a), int(b)), (int(b), int(a))):
+            idx = q_of_body.get(p)
+            if idx is None:
+                continue
+            k = slot[q]
+            d = qp_delta[idx, None]
+            idx = idx[np.all((qp_x[idx] >= lo[k] - d) & (qp_x[idx] <= hi[k] + d), axis=1)]
+            if len(idx) == 0:
+                continue
+            qtree = cKDTree(qp_x[idx])
+            dq = float(qp_delta[idx].max())
+            for fs, ftree, rmax in facet_trees(q):
+                sdm = qtree.sparse_distance_matrix(ftree, dq + rmax, output_type="ndarray")
+                out_q.append(idx[sdm["i"]])
+                out_f.append(fs[sdm["j"]])
+    if not out_q:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
     return np.concatenate(out_q).astype(np.int64), np.concatenate(out_f).astype(np.int64)
 
 
@@ -227,14 +255,6 @@ def find_projections(qp_x, qp_n, qp_body, qp_delta, qp_h, tri, tri_n, tri_body, 
     if len(bpairs) == 0:
         return best_f, best_bary, best_n, best_g
     cq, cf = _candidates(qp_x, qp_body, qp_delta, tri, tri_body, bpairs, lo, hi, ids)
-    ba, bb = qp_body[cq], tri_body[cf]
-    keep = ba != bb
-    cq, cf, ba, bb = cq[keep], cf[keep], ba[keep], bb[keep]
-    base = int(max(ids.max(), 0)) + 1
-    allowed = bpairs[:, 0] * base + bpairs[:, 1]
-    key = np.minimum(ba, bb) * base + np.maximum(ba, bb)
-    keep = np.isin(key, allowed)
-    cq, cf = cq[keep], cf[keep]
     order = np.argsort(cq, kind="stable")
     cq, cf = cq[order], cf[order]
     offsets = np.searchsorted(cq, np.arange(nq + 1)).astype(np.int64)
