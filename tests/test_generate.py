@@ -141,3 +141,8 @@ def test_cli_unknown_config_key(tmp_path, capsys):
     toml.write_text("[pack]\ncuont = 3\n")
     assert main(["pack", "-o", str(tmp_path / "p.csv"), "--config", str(toml)]) == 2
     assert "unknown key 'pack.cuont'" in capsys.readouterr().err
+
+
+def test_stalled_generator_says_so():
+    with pytest.raises(InfeasibleError, match="stopped falling for 30 iterations"):
+        generate_packing(PackConfig(count=300, volume_fraction=0.72, box=(1, 1, 1), patience=30))

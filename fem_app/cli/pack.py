@@ -27,6 +27,7 @@ HELP = {
     "gap": "relative clearance: particles scaled by 1+gap do not overlap",
     "seed": "random seed (same seed and options: byte-identical file)",
     "max_iterations": "iteration budget of the overlap removal",
+    "patience": "give up when the overlap count has made no new low for this many iterations",
     "time_limit": "time budget of the overlap removal in seconds",
     "export_vtu": "also write OUTPUT.vtu (particle surfaces with particle_id) for ParaView",
 }

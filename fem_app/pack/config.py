@@ -44,6 +44,7 @@ class PackConfig:
     gap: float = 1e-3
     seed: int = 0
     max_iterations: int = 200000
+    patience: int = 10000  # stop when the overlap count has not reached a new low for this many iterations
     time_limit: float | None = None
     export_vtu: bool = True
 
@@ -72,5 +73,6 @@ class PackConfig:
                 f"must lie in [0, 1] (1 impermeable, 0 fully permeable), got {self.hard_core}")
         require(0 <= self.gap < 0.5, "pack.gap", f"must lie in [0, 0.5), got {self.gap}")
         require(self.max_iterations >= 1, "pack.max_iterations", f"must be positive, got {self.max_iterations}")
+        require(self.patience >= 1, "pack.patience", f"must be positive, got {self.patience}")
         if self.time_limit is not None:
             require(self.time_limit > 0, "pack.time_limit", f"must be positive seconds, got {self.time_limit}")

@@ -80,7 +80,8 @@ def generate_packing(cfg: PackConfig, progress=None) -> tuple[Packing, PackRepor
     _check_feasible(cfg, outer, hard)
     centres, quats = random_placement(outer, cfg.box, rng)
     result = relax(centres, quats, hard, outer, np.asarray(cfg.box, float), rng, gap=cfg.gap,
-                   max_iterations=cfg.max_iterations, time_limit=cfg.time_limit, progress=progress)
+                   max_iterations=cfg.max_iterations, patience=cfg.patience, time_limit=cfg.time_limit,
+                   progress=progress)
     seconds = time.perf_counter() - t0
     packing = Packing(
         centres=result.centres, axes=cores, quaternions=result.quaternions, box=cfg.box, seed=cfg.seed,
@@ -90,8 +91,12 @@ def generate_packing(cfg: PackConfig, progress=None) -> tuple[Packing, PackRepor
                   "generator": "fem_app.pack (random placement + rigid-body collisions)"},
     )
     if not result.converged:
+        why = (f"the number of overlaps stopped falling for {cfg.patience} iterations ({seconds:.1f} s); this "
+               "fraction is probably beyond what the generator reaches: lower the volume fraction or the count"
+               if result.stalled else
+               f"within {result.iterations} iterations ({seconds:.1f} s); lower the volume fraction or the count, "
+               "or raise max_iterations / time_limit")
         raise InfeasibleError(
             f"could not remove all overlaps of {cfg.count} particles at volume fraction "
-            f"{packing.volume_fraction:.3f} within {result.iterations} iterations ({seconds:.1f} s); lower the "
-            "volume fraction or the count, or raise max_iterations / time_limit")
+            f"{packing.volume_fraction:.3f}: {why}")
     return packing, PackReport(cfg.count, packing.volume_fraction, result.iterations, seconds)
