@@ -11,20 +11,20 @@ force F crosses all three contacts, so
 
 with E_p* = E/(1 - nu^2) (the sphere-sphere approach is twice a plane approach).
 The solve uses the compress stage's problem (bulk and rigid planes by Nitsche in UFL)
-with :class:`~.particle_contact.ParticleContact` added, driven by a plain Newton loop
-(MUMPS LU, backtracking) written here so that each load step can be repeated with a
-fresh search until the contact projection stops moving.
+with :class:`~.particle_contact.ParticleContact` added, driven by :class:`~.newton.ContactNewton`
+(MUMPS LU, backtracking) so that each load step can be repeated with a fresh search
+until the contact projection stops moving.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from mpi4py import MPI
-from petsc4py import PETSc
 
 from ..config import CompressConfig
 from ..problem import CompressionProblem
 from .meshes import join_bodies, place, sphere_body
+from .newton import ContactNewton
 from .particle_contact import ParticleContact
 
 
@@ -40,86 +40,6 @@ def two_sphere_mesh(comm, R, h_bulk, h_pole, grade, swap=False):
     lower = place(body, (2 * R, 2 * R, R))
     upper = place(body, (2 * R, 2 * R, 3 * R), mirror_z=True)
     return join_bodies(comm, [upper, lower] if swap else [lower, upper])
-
-
-class _Newton:
-    """Plain Newton (MUMPS LU, backtracking on the residual norm) on the problem's forms plus the contact."""
-
-    def __init__(self, problem, contact, atol, rtol=1e-10, max_it=40, pinned=()):
-        from dolfinx.fem.petsc import create_vector
-        from petsc4py import PETSc
-
-        self.problem, self.contact, self.atol, self.rtol, self.max_it = problem, contact, atol, rtol, max_it
-        imap = problem.V.dofmap.index_map
-        self.pinned_local = np.asarray(pinned, dtype=np.int32)  # owned scalar dofs held at zero
-        self.pinned_global = (self.pinned_local + 3 * imap.local_range[0]).astype(PETSc.IntType)
-        self.b = create_vector(problem.residual_form)
-        self.du = self.b.copy()
-        self.A = None
-        self.ksp = PETSc.KSP().create(problem.comm)
-        self.ksp.setType("preonly")
-        self.ksp.getPC().setType("lu")
-        self.ksp.getPC().setFactorSolverType("mumps")
-
-    def residual(self) -> float:
-        from dolfinx.fem.petsc import assemble_vector
-        from petsc4py import PETSc
-
-        p, u = self.problem, self.problem.u
-        u.x.scatter_forward()
-        with self.b.localForm() as bl:
-            bl.set(0.0)
-            self.contact.add_residual(bl.array, u, p.u_prev)
-        assemble_vector(self.b, p.residual_form)
-        self.b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        self.b.array[self.pinned_local] = 0.0
-        return self.b.norm()
-
-    def jacobian(self):
-        from dolfinx.fem.petsc import assemble_matrix
-        from petsc4py import PETSc
-
-        p = self.problem
-        if self.A is None or self.contact.pattern_changed:
-            if self.A is not None:
-                self.A.destroy()
-            self.A = self.contact.create_matrix(p.jacobian_form)
-        self.A.zeroEntries()
-        self.contact.add_jacobian(self.A, p.u, p.u_prev)
-        self.A.assemble(PETSc.Mat.AssemblyType.FLUSH)
-        assemble_matrix(self.A, p.jacobian_form)
-        self.A.assemble()
-        self.A.zeroRowsColumns(self.pinned_global, 1.0)
-        self.ksp.setOperators(self.A)
-
-    def solve(self):
-        """Newton from the current u; returns (converged, residual history)."""
-        u = self.problem.u
-        hist = [self.residual()]
-        while len(hist) <= self.max_it:
-            if hist[-1] <= self.atol or hist[-1] <= self.rtol * hist[0]:
-                return True, hist
-            self.jacobian()
-            self.ksp.solve(self.b, self.du)
-            u0 = u.x.array.copy()
-            n = len(u0)
-            step, r = 1.0, np.inf
-            for _ in range(8):
-                u.x.array[:] = u0 - step * self.du.array_r[:n] if len(self.du.array_r) >= n else u0
-                u.x.scatter_forward()
-                r = self.residual() if self.problem.min_det_F() > 0 else np.inf
-                if r < hist[-1]:
-                    break
-                step *= 0.5
-            hist.append(r)
-        return False, hist
-
-    def destroy(self):
-        self.ksp.destroy()
-        self.b.destroy()
-        self.du.destroy()
-        if self.A is not None:
-            self.A.destroy()
 
 
 def _mean_uz_near(problem, centre, radius):
@@ -161,7 +81,7 @@ def squeeze_two_spheres(comm, R=1.0, E=1.0e3, nu=0.3, travel=0.04, steps=4, h_bu
     problem = CompressionProblem(msh, ct, ft, (4 * R, 4 * R, 4 * R), cfg)
     pc = ParticleContact.from_problem(problem, friction=friction)
     pinned = _axis_dofs(problem.V, R) if pin_axis else ()
-    newton = _Newton(problem, pc, atol=1e-9 * E * R**2, pinned=pinned)
+    newton = ContactNewton(problem, pc, atol=1e-9 * E * R**2, pinned=pinned)
     h_min = comm.allreduce(float(pc.local.diameter().min()) if pc.local.size else np.inf, op=MPI.MIN)
     out = dict(travel=[], plate=[], bottom=[], sphere=[], passes=[], residuals=[], penetration=[], points=[], centre_uz=[],
                tets=msh.topology.index_map(3).size_global, h_pole=h_pole)
