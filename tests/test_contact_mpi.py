@@ -78,3 +78,15 @@ def test_parallel_contact_terms_equal_serial():
         reach = 3.0 * comm.allreduce(float(pc.local.diameter().max()), op=MPI.MAX)
         dist, _ = cKDTree(pc.local.X.reshape(-1, 3)).query(rec.X.reshape(-1, 4, 3).mean(axis=1))
         assert dist.max() < reach + 1.0
+
+
+@pytest.mark.mpi(min_size=2)
+def test_two_sphere_stack_under_mpi_equals_serial():
+    """The full Hertz stack solve (contact + planes + Newton) gives the serial forces and iterations."""
+    from fem_app.compress.contact.hertz import squeeze_two_spheres
+
+    par = squeeze_two_spheres(MPI.COMM_WORLD, travel=0.04, steps=2)
+    ser = squeeze_two_spheres(MPI.COMM_SELF, travel=0.04, steps=2)
+    for key in ("sphere", "plate", "bottom"):
+        assert np.allclose(par[key], ser[key], rtol=1e-8), key
+    assert [[len(p) for p in h] for h in par["residuals"]] == [[len(p) for p in h] for h in ser["residuals"]]
