@@ -49,11 +49,12 @@ def _shear(shear):
     for motion in ((0.0, -(GAP + PRESS)), (shear, -(GAP + PRESS))):
         a = u.x.array.reshape(-1, 3)
         a[top, 0], a[top, 2] = motion
-        for _ in range(4):  # search passes
-            pc.search(u, u_prev)
+        pc.search(u, u_prev)
+        for _ in range(4):  # search passes until the projection stops moving
             ok, hist = newton.solve()
             assert ok, hist
-            if pc.search(u, u_prev).moved < 1e-6:
+            rep = pc.search(u, u_prev)
+            if rep.moved < 1e-6 and rep.new_points == 0 and rep.lost_points == 0:
                 break
         b = np.zeros_like(u.x.array)
         pc.add_residual(b, u, u_prev)

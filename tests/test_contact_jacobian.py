@@ -127,9 +127,10 @@ def test_pattern_is_rebuilt_only_when_the_candidates_change():
     assert A.getInfo()["nz_used"] > nnz_fe  # FE pattern plus the couplings
     rep = pc.search(u, up)
     assert not rep.pattern_changed and not pc.pattern_changed and rep.moved == 0.0
+    assert rep.new_points == 0 and rep.lost_points == 0
     # sliding by a small fraction of an element keeps the couplings inside the pattern
     rep = pc.search(_field(V, slide=0.01), up)
-    assert not pc.pattern_changed and 0 < rep.moved < np.inf
+    assert not pc.pattern_changed and 0 < rep.moved < 0.02
     A.zeroEntries()
     pc.add_jacobian(A, _field(V, slide=0.01), up)
     A.assemble()  # no new nonzero

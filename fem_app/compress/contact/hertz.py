@@ -99,8 +99,10 @@ def squeeze_two_spheres(comm, R=1.0, E=1.0e3, nu=0.3, travel=0.04, steps=4, h_bu
             hists.append([float(r) for r in hist])
             if not ok:
                 raise RuntimeError(f"two-sphere stack: Newton failed at step {k} pass {passes}: {hist}")
+            if passes > 1 and len(hist) == 1:
+                break  # the new projection needed no correction
             rep = pc.search(problem.u, problem.u_prev)
-            if rep.moved < tol * h_min and not pc.pattern_changed:
+            if rep.moved < tol * h_min and rep.new_points == 0 and rep.lost_points == 0:
                 break
         forces = problem.plane_forces()
         d = pc.diagnostics(problem.u, problem.u_prev)

@@ -14,7 +14,9 @@ The projection of every contact point (opposite facet, barycentrics, normal) is 
 between two calls of :meth:`search`; the residual and Jacobian are then exactly
 consistent (kernels.py), and Newton converges quadratically. Re-searching at the
 converged state and re-solving until the projection no longer moves ("outer passes")
-recovers the large-sliding solution; ``search`` reports how far the projections moved.
+recovers the large-sliding solution; ``search`` reports how far the projections moved
+and how many points appeared or vanished. A pass whose Newton solve needs no iteration
+also ends the loop (points entering the margin with p = 0 change nothing).
 The candidate couplings (each contact point's own cell and the vertex ring of its
 opposite facet) form the matrix pattern; it is rebuilt only when a new search needs a
 coupling outside it (:attr:`pattern_changed`).
@@ -43,8 +45,10 @@ class SearchReport:
     """Outcome of one :meth:`ParticleContact.search` (counts are global)."""
 
     points: int  # contact points with a valid projection (both sides of every pair)
-    pattern_changed: bool  # the matrix must be recreated with create_matrix
-    moved: float  # largest change of a kept point's projected position since the previous search (inf if new)
+    pattern_changed: bool  # this search needed couplings outside the pattern: recreate the matrix
+    moved: float  # largest shift of the projected point y of points kept since the previous search
+    new_points: int = 0  # points found now but not in the previous search (all, on the first search)
+    lost_points: int = 0  # points of the previous search not found now
 
 
 def _per_cell(value, cell_body: np.ndarray, name: str) -> np.ndarray:
@@ -184,7 +188,7 @@ class ParticleContact:
         self._pts = dict(fi=fi[keep], qi=qi[keep], fj=fj[keep], lam=lam[q][keep], n=n[q][keep],
                          nodes=nodes[keep], owned=owned[keep], y=y[keep],
                          own_facet=(W.owner[fi[keep]] == self.comm.rank))
-        moved = self._moved(old, W)
+        moved, new_points, lost_points = self._moved(old, W)
         required = assembly.pair_keys(self._pts["nodes"], self._pts["owned"], self.n_global)
         missing = self.keys is None or not np.all(np.isin(required, self.keys))
         if self.comm.allreduce(int(missing), op=MPI.MAX):
@@ -195,22 +199,24 @@ class ParticleContact:
             changed = False
         self._last_version_consumed = getattr(self, "_last_version_consumed", 0)
         npts = self.comm.allreduce(int(np.sum(self._pts["own_facet"])), op=MPI.SUM)
-        return SearchReport(points=npts, pattern_changed=changed, moved=moved)
+        return SearchReport(points=npts, pattern_changed=changed, moved=moved, new_points=new_points,
+                            lost_points=lost_points)
 
-    def _moved(self, old, W) -> float:
-        """Largest shift of the projected point y of contact points present in both searches (inf if the
-        set of points changed)."""
+    def _moved(self, old, W):
+        """(largest shift of y over points in both searches, new points, lost points), global."""
         fn = W.cell_nodes[np.arange(len(W.lf))[:, None], FACET_VERTS[W.lf]]
         rows = np.column_stack([np.sort(fn[self._pts["fi"]], axis=1), self._pts["qi"]]).astype(np.int64)
         key = np.ascontiguousarray(rows).view(np.dtype((np.void, rows.dtype.itemsize * 4))).ravel()
+        own = self._pts["own_facet"]
         self._pts["key"] = key
         if old is None:
-            return float(self.comm.allreduce(np.inf if len(key) else 0.0, op=MPI.MAX))
+            return 0.0, self.comm.allreduce(int(own.sum()), op=MPI.SUM), 0
         common, ia, ib = np.intersect1d(key, old["key"], return_indices=True)
         d = np.linalg.norm(self._pts["y"][ia] - old["y"][ib], axis=1).max() if len(common) else 0.0
-        if len(common) != len(key) or len(common) != len(old["key"]):
-            d = np.inf
-        return float(self.comm.allreduce(d, op=MPI.MAX))
+        new = int(own.sum()) - int(own[ia].sum())
+        lost = int(old["own_facet"].sum()) - int(old["own_facet"][ib].sum())
+        return (float(self.comm.allreduce(d, op=MPI.MAX)), self.comm.allreduce(new, op=MPI.SUM),
+                self.comm.allreduce(lost, op=MPI.SUM))
 
     def _ring_keys(self) -> np.ndarray:
         """Couplings of each point's cell with the vertex ring of its opposite facet (candidate pattern)."""
