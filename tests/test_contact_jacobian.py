@@ -170,3 +170,21 @@ def test_solver_protocol_matrix_keeps_every_candidate_slot():
         A.assemble(PETSc.Mat.AssemblyType.FLUSH)
         assemble_matrix(A, J)
         A.assemble()  # would raise "new nonzero caused a malloc" if a slot had been squeezed out
+
+
+def test_nodal_pressure_integrates_to_the_contact_force():
+    """The lumped pressure field: sum of int p phi_i = 2 x normal force (both sides), weights = surface area."""
+    msh, ct, ft = _two_blocks()
+    V = fem.VectorFunctionSpace(msh, ("Lagrange", 1))
+    S = fem.FunctionSpace(msh, ("Lagrange", 1))
+    u, up = _field(V), fem.Function(V)
+    pc = ParticleContact(msh, ct, ft, V, E, NU, friction=0.3)
+    pc.search(u, up)
+    p, w = fem.Function(S), fem.Function(S)
+    pc.add_nodal_pressure(p, w, u, up)
+    d = pc.diagnostics(u, up)
+    assert np.isclose(p.x.array.sum(), 2 * d["normal_force"], rtol=1e-12)
+    assert np.isclose(w.x.array.sum(), 12.0, rtol=1e-12)  # two unit cubes
+    assert np.all(p.x.array >= 0) and np.count_nonzero(p.x.array) > 10
+    fp = d["facet_pressure"]
+    assert len(fp) == len(pc.facets) and fp.max() > 0 and np.all(fp >= 0)

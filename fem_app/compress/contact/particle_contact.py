@@ -113,6 +113,7 @@ class ParticleContact:
         self.n_bodies = len(np.unique(np.concatenate(self.comm.allgather(np.unique(body[body >= 0])))))
         self.keys = None
         self.pattern_version = 0
+        self._last_version_consumed = -1
         self._W = None
         self._pts = None
         self._xch = None
@@ -181,9 +182,8 @@ class ParticleContact:
         owned[np.arange(len(fi)), W.lf[fi]] = False  # the cell vertex off the facet carries no residual
         keep = owned.any(axis=1)
         old = self._pts
-        self._W = dict(W=W, fv=fv, phi=phi, h=h, N=None)
         N, area = W.reference_normal_and_area()
-        self._W.update(N=N, area=area, gphi=W.grad_phi())
+        self._W = dict(W=W, fv=fv, phi=phi, h=h, N=N, area=area, gphi=W.grad_phi())
         y = np.einsum("pj,pji->pi", lam[q], tri[fj])
         self._pts = dict(fi=fi[keep], qi=qi[keep], fj=fj[keep], lam=lam[q][keep], n=n[q][keep],
                          nodes=nodes[keep], owned=owned[keep], y=y[keep],
@@ -197,7 +197,6 @@ class ParticleContact:
             changed = True
         else:
             changed = False
-        self._last_version_consumed = getattr(self, "_last_version_consumed", 0)
         npts = self.comm.allreduce(int(np.sum(self._pts["own_facet"])), op=MPI.SUM)
         return SearchReport(points=npts, pattern_changed=changed, moved=moved, new_points=new_points,
                             lost_points=lost_points)
@@ -328,7 +327,7 @@ class ParticleContact:
     @property
     def pattern_changed(self) -> bool:
         """True when the candidate couplings changed since the last create_matrix/insert_sparsity."""
-        return self.pattern_version != getattr(self, "_last_version_consumed", -1)
+        return self.pattern_version != self._last_version_consumed
 
     # -- diagnostics ------------------------------------------------------------
     def diagnostics(self, u, u_prev=None) -> dict:
