@@ -31,6 +31,10 @@ def pair_keys(nodes: np.ndarray, owned_row: np.ndarray, n_global: int) -> np.nda
     if len(nodes) == 0:
         return np.zeros(0, dtype=np.int64)
     k = nodes.shape[1]
+    # points of one facet mostly share their nodes: keep distinct (nodes, owned) rows first
+    rows = np.ascontiguousarray(np.column_stack([nodes, owned_row]).astype(np.int64))
+    _, first = np.unique(rows.view(np.dtype((np.void, 8 * rows.shape[1]))).ravel(), return_index=True)
+    nodes, owned_row = nodes[first], owned_row[first]
     r = np.repeat(nodes, k, axis=1)
     c = np.tile(nodes, (1, k))
     m = np.repeat(owned_row, k, axis=1)
