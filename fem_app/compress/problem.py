@@ -203,6 +203,13 @@ class CompressionProblem:
         self.contact_pressure = fem.Function(self.S1, name="contact_pressure")
         self._detF = fem.Function(self.Q0)
 
+    def destroy(self) -> None:
+        """Destroy the PETSc vectors wrapping the functions' arrays (see NewtonSolver.destroy)."""
+        for f in (self.u, self.u_prev, self.du_last, self.von_mises, self.contact_pressure, self.particle_id):
+            if getattr(f, "_petsc_x", None) is not None:
+                f._petsc_x.destroy()
+                f._petsc_x = None
+
     # -- evaluation helpers -------------------------------------------------
     def assemble_scalar(self, form) -> float:
         return self.comm.allreduce(fem.assemble_scalar(form), op=MPI.SUM)

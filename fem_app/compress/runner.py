@@ -14,7 +14,21 @@ from .solver import NewtonSolver
 from .stepping import StepState, StepTooSmall, advance
 
 
-def run_compression(
+def run_compression(mesh, cell_tags, facet_tags, box, cfg, outdir, **kw) -> dict:
+    """Compress the bodies of ``mesh`` between the rigid container and plate; write ``outdir``.
+
+    Keyword arguments: ``resume`` (continue from the checkpoint in ``outdir``),
+    ``shell_offset`` (cell tags above it are shells), ``contributions`` (extra residual and
+    Jacobian terms, :class:`~fem_app.compress.solver.Contribution`), ``max_steps`` (stop
+    after that many converged steps in this call; the run can be resumed), ``progress``.
+    Returns the summary dictionary (also written to summary.json). Raises
+    :class:`~fem_app.compress.stepping.StepTooSmall` after writing the outputs when the
+    load step falls below ``min_step``.
+    """
+    return _run(mesh, cell_tags, facet_tags, box, cfg, outdir, **kw)
+
+
+def _run(
     mesh,
     cell_tags,
     facet_tags,
@@ -28,13 +42,6 @@ def run_compression(
     max_steps: int | None = None,
     progress: bool = True,
 ) -> dict:
-    """Compress the bodies of ``mesh`` between the rigid container and plate; write ``outdir``.
-
-    ``max_steps`` stops after that many converged steps in this call (the run can be
-    resumed). Returns the summary dictionary (also written to summary.json). Raises
-    :class:`~fem_app.compress.stepping.StepTooSmall` after writing the outputs when the
-    load step falls below ``min_step``.
-    """
     wall0 = time.perf_counter()
     problem = CompressionProblem(mesh, cell_tags, facet_tags, box, cfg, shell_offset=shell_offset)
     if resume:

@@ -67,7 +67,10 @@ def rigid_body_modes(V) -> PETSc.NullSpace:
     for vec, mode in zip(vecs, modes):
         vec.array[:] = mode.ravel()
     dolfinx.la.orthonormalize(vecs)
-    return PETSc.NullSpace().create(vectors=vecs)
+    ns = PETSc.NullSpace().create(vectors=vecs, comm=V.mesh.comm)  # default would be COMM_WORLD
+    for vec in vecs:
+        vec.destroy()  # the null space keeps its own references
+    return ns
 
 
 def default_petsc_options(cfg) -> dict[str, str]:
@@ -185,10 +188,12 @@ class NewtonSolver:
         return self.A
 
     def destroy(self):
-        self.snes.destroy()
-        self.A.destroy()
-        self.b.destroy()
-        self.x.destroy()
+        """Destroy every PETSc object explicitly: petsc4py 3.18 defers destroying parallel
+        objects left to the garbage collector, and ranks holding different garbage at
+        PetscFinalize deadlock (a known PETSc 3.18 problem)."""
+        for obj in (self.snes, self.A, self.b, self.x, self.nullspace):
+            obj.destroy()
+        self.problem.destroy()
         opts = PETSc.Options()
         for k in self.options:
             opts.delValue(self.prefix + k)

@@ -180,7 +180,8 @@ class ParticleContact:
         start, end = self.owned_range
         owned = (nodes >= start) & (nodes < end)
         owned[np.arange(len(fi)), W.lf[fi]] = False  # the cell vertex off the facet carries no residual
-        keep = owned.any(axis=1)
+        # points touching an owned row, and every point of an owned facet (for the diagnostics)
+        keep = owned.any(axis=1) | (W.owner[fi] == self.comm.rank)
         old = self._pts
         N, area = W.reference_normal_and_area()
         self._W = dict(W=W, fv=fv, phi=phi, h=h, N=N, area=area, gphi=W.grad_phi())
