@@ -64,9 +64,9 @@ def lateral_stretch(problem):
     return (hi - lo) / 0.5
 
 
-@pytest.mark.parametrize("law", ["neo_hookean", "svk"])
-def test_patch_uniaxial_stress(block, law):
-    problem, results = compress(block, law)
+@pytest.mark.parametrize("law, degree", [("neo_hookean", 1), ("svk", 1), ("neo_hookean", 2)])
+def test_patch_uniaxial_stress(block, law, degree):
+    problem, results = compress(block, law, degree=degree)
     forces = results[-1][1]
     stretch_t, p33 = uniaxial_stress(law, 1.0 - 0.2 / H)
     assert forces["plate"][3] == pytest.approx(-p33 * AREA, rel=2e-5)

@@ -73,3 +73,16 @@ def graded_sphere(comm, centre, radius: float, h_bulk: float, h_pole: float, gra
         gmsh.model.mesh.field.setAsBackgroundMesh(ft)
         gmsh.model.mesh.generate(3)
     return _finish(comm)
+
+
+def spheres(comm, centres, radius: float, h: float):
+    """Equal spheres (particle ids 1..n) of uniform element size h."""
+    _start("spheres")
+    if comm.rank == 0:
+        vols = [gmsh.model.occ.addSphere(*map(float, c), radius) for c in np.atleast_2d(centres)]
+        gmsh.model.occ.synchronize()
+        _tag_volumes(vols)
+        gmsh.option.setNumber("Mesh.MeshSizeMax", h)
+        gmsh.option.setNumber("Mesh.MeshSizeMin", h)
+        gmsh.model.mesh.generate(3)
+    return _finish(comm)

@@ -19,7 +19,6 @@ import itertools
 from typing import Protocol
 
 import numpy as np
-from dolfinx import fem
 from dolfinx.fem.petsc import assemble_matrix, assemble_vector, create_vector
 from petsc4py import PETSc
 
