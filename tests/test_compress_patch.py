@@ -86,3 +86,24 @@ def test_equilibrium_plate_equals_bottom(block):
         assert abs(imbalance) > 0  # the regularisation does act while the plate moves
         assert imbalance == pytest.approx(-res.regularisation_force[2], rel=1e-6, abs=1e-9 * forces["plate"][3])
         assert abs(imbalance) < 2e-3 * forces["plate"][3]
+
+
+def test_moduli_per_region_core_and_shell():
+    """Two separate blocks, tags 1 (core) and 2 (= 1 + shell_offset, a 'shell' with 3x the
+    modulus), side by side under the plate: each is in uniaxial stress at the same stretch,
+    so the plate force is A (P33(E) + P33(3E)) = 4 A P33(E) and the von Mises maximum is
+    the stiff block's."""
+    msh, ct, ft = simple_meshes.blocks(
+        MPI.COMM_WORLD, [[0.1, 0.25, 0.0], [0.6, 0.25, 0.0]], [[0.3, 0.5, H], [0.3, 0.5, H]], 0.25
+    )
+    cfg = CompressConfig(youngs_modulus=E, poisson_ratio=NU, shell_youngs_modulus=3 * E, plate_travel=0.1, steps=2)
+    problem = CompressionProblem(msh, ct, ft, [1.0, 1.0, H], cfg, shell_offset=1)
+    solver = NewtonSolver(problem)
+    state = StepState(dt=0.5)
+    while state.t < 1 - 1e-12:
+        res = advance(problem, solver, state, log=lambda m: None)
+        state = res.state
+    stretch_t, p33 = uniaxial_stress("neo_hookean", 0.9)
+    assert res.forces["plate"][3] == pytest.approx(-4 * p33 * 0.15, rel=2e-5)
+    assert problem.update_von_mises() == pytest.approx(3 * abs(p33) / stretch_t**2, rel=1e-4)
+    solver.destroy()
