@@ -2,12 +2,14 @@
 
 Each step moves the plate from t to t + dt and solves with Newton, starting from the
 last converged state plus the last step's increment scaled to the new step size (a
-linear extrapolation: a floating particle pushed by the plate then starts exactly right). A step that fails (SNES diverged, or an element inverted, det F <= 0)
-is undone and retried with dt / 2 and, as Abaqus' adaptive stabilisation does, with
-the regularisation coefficient doubled (a snap-through, e.g. a tilted frictionless
-particle rotating flat, needs damping rather than a smaller step; at most
-``2**MAX_BOOST_DOUBLINGS``); the boost halves again after every step that converged without a cut. The
-regularisation work of every step is logged, so the boost is visible. After a step that needed at most
+linear extrapolation: a floating particle pushed by the plate then starts exactly
+right). A step that fails (SNES diverged, or an element inverted, det F <= 0) is undone
+and retried with dt / 2 and, as Abaqus' adaptive stabilisation does, with the
+regularisation coefficient multiplied by ``BOOST_FACTOR`` (a snap-through, e.g. a
+tilted frictionless particle or a faceted sphere on a mesh vertex rotating flat, needs
+damping rather than a smaller step; at most ``MAX_BOOST``). The boost halves again
+after every step that converged without a cut; the regularisation work of every step
+is logged, so the boost is visible. After a step that needed at most
 ``easy_iterations`` Newton iterations dt grows by ``grow_factor`` (capped at
 ``max_step``). When dt would fall below ``min_step`` the run stops with
 :class:`StepTooSmall`, leaving the outputs of every converged step in place.
@@ -19,8 +21,8 @@ import dataclasses
 
 from ..errors import InfeasibleError
 
-
-MAX_BOOST_DOUBLINGS = 10
+BOOST_FACTOR = 4.0  # regularisation multiplier per failed attempt
+MAX_BOOST = 1.0e4
 
 
 class StepTooSmall(InfeasibleError):
@@ -69,7 +71,7 @@ def advance(problem, solver, state: StepState, log=print) -> StepResult:
         problem.u.x.array[:] = problem.u_prev.x.array
         cuts += 1
         dt = dt / 2
-        boost = min(2.0 * boost, 2.0**MAX_BOOST_DOUBLINGS)
+        boost = min(BOOST_FACTOR * boost, MAX_BOOST)
         log(
             f"step {state.step + 1}: no convergence (SNES reason {solver.snes.getConvergedReason()}), "
             f"cut step to {dt:.3g}, regularisation x{boost:g}; residuals {' '.join(f'{r:.2e}' for r in hist)}"
