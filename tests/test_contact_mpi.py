@@ -33,7 +33,7 @@ def _case(comm):
     a[(x[:, 0] > 1.04) & (x[:, 0] < 5), 0] -= 0.02
     u.x.scatter_forward()
     pc = ParticleContact(msh, ct, ft, V, 1e3, 0.3, friction=0.07)
-    pc.search(u, up)
+    rep = pc.search(u, up)
     v = ufl.TestFunction(V)
     J = fem.form(ufl.inner(ufl.TrialFunction(V), v) * ufl.dx)
     b = create_vector(fem.form(ufl.inner(u, v) * ufl.dx))
@@ -50,7 +50,7 @@ def _case(comm):
     y = A.createVecLeft()
     A.mult(w.vector, y)
     d = pc.diagnostics(u, up)
-    return pc, dict(res=b.norm(), jw=y.norm(), force=d["normal_force"], pairs=d["pairs"], stick=d["stick"],
+    return pc, dict(points=rep.points, res=b.norm(), jw=y.norm(), force=d["normal_force"], pairs=d["pairs"], stick=d["stick"],
                     slip=d["slip"], pen=d["max_penetration"], coord=d["coordination"])
 
 
@@ -60,8 +60,8 @@ def test_parallel_contact_terms_equal_serial():
     pc, par = _case(comm)
     _, ser = _case(MPI.COMM_SELF)
     assert ser["pairs"] == 2 and ser["stick"] > 0 and ser["slip"] > 0
-    for key in ("pairs", "stick", "slip"):
-        assert par[key] == ser[key]
+    for key in ("points", "pairs", "stick", "slip"):
+        assert par[key] == ser[key], key
     for key in ("res", "jw", "force", "pen", "coord"):
         assert np.isclose(par[key], ser[key], rtol=1e-10), key
     # the bodies were split over the ranks, so the exchange was needed
