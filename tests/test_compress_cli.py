@@ -82,3 +82,35 @@ def test_resume_without_checkpoint(sphere_mesh, tmp_path, capsys):
     assert main(["compress", str(sphere_mesh), "-o", str(out), "--plate-travel", "0.004", "--resume"]) == 2
     assert "no checkpoint.npz" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_killed_run_resumes_to_the_same_history(sphere_mesh, tmp_path):
+    """SIGKILL a run after a few steps, resume it: same history as an uninterrupted run."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    args = [sys.executable, "-m", "fem_app.cli.main", "compress", str(sphere_mesh),
+            "--plate-travel", "0.008", "--steps", "8", "-q"]
+    subprocess.run(args + ["-o", str(tmp_path / "full")], check=True, capture_output=True)
+    proc = subprocess.Popen(args + ["-o", str(tmp_path / "killed")],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    history = tmp_path / "killed" / "history.csv"
+    deadline = time.time() + 120
+    while proc.poll() is None and time.time() < deadline:
+        if history.exists() and len(history.read_text().splitlines()) >= 5:
+            proc.send_signal(signal.SIGKILL)
+            break
+        time.sleep(0.02)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL, "the run finished before it could be killed"
+    res = subprocess.run(args + ["-o", str(tmp_path / "killed"), "--resume"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    full, resumed = read_history(tmp_path / "full" / "history.csv"), read_history(history)
+    assert len(full) == len(resumed)
+    for a, b in zip(full, resumed):
+        for k, v in a.items():
+            # the strain energy of a floating (rigidly moving) sphere is round-off sized
+            tol = 1e-5 if k in ("strain_energy", "regularisation_ratio") else 1e-9
+            assert b[k] == pytest.approx(v, rel=tol, abs=1e-14), k

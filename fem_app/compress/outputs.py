@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from mpi4py import MPI
 
 from .. import _dolfinx
 from ..fileio import write_text_atomic
@@ -120,12 +121,34 @@ class RunOutputs:
         if self.rank0:
             self.dir.mkdir(parents=True, exist_ok=True)
         self.comm.barrier()
-        xdmf = self.dir / "fields.xdmf"
-        if resume and xdmf.exists():
-            self.fields = _dolfinx.xdmf_file(self.comm, xdmf, "a")
-        else:
-            self.fields = _dolfinx.xdmf_file(self.comm, xdmf, "w")
-            self.fields.write_mesh(problem.mesh)
+        self.xdmf = self.dir / "fields.xdmf"
+        if not (resume and self._fields_readable()):
+            if resume and self.xdmf.exists():
+                self._set_aside_damaged_fields()
+            with _dolfinx.xdmf_file(self.comm, self.xdmf, "w") as f:
+                f.write_mesh(problem.mesh)
+
+    def _fields_readable(self) -> bool:
+        """Can the existing fields file be appended to? (a killed run may leave it damaged)"""
+        ok = True
+        if not self.xdmf.exists():
+            return False
+        try:
+            with _dolfinx.xdmf_file(self.comm, self.xdmf, "a"):
+                pass
+        except RuntimeError:
+            ok = False
+        return self.comm.allreduce(ok, op=MPI.MIN)
+
+    def _set_aside_damaged_fields(self) -> None:
+        stamp = time.strftime("%Y%m%dT%H%M%S")
+        if self.rank0:
+            for suffix in (".xdmf", ".h5"):
+                old = self.xdmf.with_suffix(suffix)
+                if old.exists():
+                    old.rename(self.dir / f"fields.damaged-{stamp}{suffix}")
+        self.comm.barrier()
+        self.say(f"fields.xdmf could not be reopened (run killed while writing?); kept as fields.damaged-{stamp}.*")
 
     def log(self, message: str) -> None:
         if self.rank0:
@@ -139,9 +162,12 @@ class RunOutputs:
             print(message, flush=True)
 
     def write_fields(self, t: float) -> None:
+        """Append the fields at time t; the file is closed again at once, so a run killed
+        between steps leaves a complete HDF5 file."""
         p = self.problem
-        for f in (p.u, p.von_mises, p.particle_id, p.contact_pressure):
-            self.fields.write_function(f, t)
+        with _dolfinx.xdmf_file(self.comm, self.xdmf, "a") as f:
+            for fn in (p.u, p.von_mises, p.particle_id, p.contact_pressure):
+                f.write_function(fn, t)
 
     def write_history(self) -> None:
         if self.rank0:
@@ -164,8 +190,6 @@ class RunOutputs:
         if self.rank0:
             write_text_atomic(self.dir / "summary.json", json.dumps(summary, indent=2, default=_jsonable) + "\n")
 
-    def close(self) -> None:
-        self.fields.close()
 
 
 def _jsonable(x):

@@ -113,7 +113,6 @@ def _run(
         }
         out.write_summary(summary)
         out.say(f"{status}: {message}")
-        out.close()
         solver.destroy()
     return summary
 
