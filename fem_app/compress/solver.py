@@ -31,7 +31,7 @@ class Contribution(Protocol):
     """Extra terms of the residual and Jacobian (e.g. particle-particle contact).
 
     ``begin_step`` is called once per load step attempt (after the plate has moved, with
-    u = u_prev) and returns True when the sparsity needed by ``add_jacobian`` changed, so
+    u = the extrapolated initial guess, u_prev = the last converged state) and returns True when the sparsity needed by ``add_jacobian`` changed, so
     the matrix must be rebuilt (``insert_sparsity`` is then called on the new,
     unassembled pattern; insert every candidate block). ``add_residual`` adds into the
     ghosted local residual array (owned + ghost dofs, blocked layout) before the FE
