@@ -17,6 +17,7 @@ packages=(
   python3-dolfinx python3-petsc4py python3-mpi4py python3-gmsh python3-meshio
   python3-numpy python3-scipy python3-numba python3-matplotlib python3-h5py
   python3-pytest python3-pytest-mpi openmpi-bin build-essential
+  python3-paraview
 )
 
 missing=()
