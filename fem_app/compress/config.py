@@ -33,6 +33,13 @@ class CompressConfig:
     nitsche_gamma0: float = 10.0
     nitsche_theta: int = 0
     contact_quadrature_degree: int = 4
+    # particle-particle contact (fem_app.compress.contact): on by default for more than one particle
+    particle_contact: bool | None = None
+    particle_friction: float | None = None  # default: friction
+    particle_gamma0: float | None = None  # Nitsche gamma0 of particle pairs (default: nitsche_gamma0)
+    contact_margin: float = 0.5  # search radius in cell diameters
+    contact_max_passes: int = 8  # outer search/solve passes per load step
+    contact_search_tol: float = 1.0e-3  # projections settled when they move less than this x min cell size
     # floating-body regularisation c = alpha E / L^2 on the step increment
     regularisation: float = 1.0e-4
     # load stepping (fractions of the total plate motion)
@@ -76,6 +83,13 @@ class CompressConfig:
         require(self.nitsche_gamma0 > 0, f"{s}.nitsche_gamma0", "must be > 0")
         require(self.nitsche_theta in (-1, 0, 1), f"{s}.nitsche_theta", "must be -1, 0 or 1")
         require(self.contact_quadrature_degree >= 1, f"{s}.contact_quadrature_degree", "must be >= 1")
+        if self.particle_friction is not None:
+            require(self.particle_friction >= 0, f"{s}.particle_friction", "must be >= 0 (0 = frictionless)")
+        if self.particle_gamma0 is not None:
+            require(self.particle_gamma0 > 0, f"{s}.particle_gamma0", "must be > 0")
+        require(self.contact_margin > 0, f"{s}.contact_margin", "must be > 0")
+        require(self.contact_max_passes >= 1, f"{s}.contact_max_passes", "must be >= 1")
+        require(self.contact_search_tol > 0, f"{s}.contact_search_tol", "must be > 0")
         require(self.regularisation >= 0, f"{s}.regularisation", "must be >= 0")
         require(self.steps >= 1, f"{s}.steps", "must be >= 1")
         require(0 < self.min_step <= self.max_step <= 1, f"{s}.min_step", "need 0 < min_step <= max_step <= 1")
@@ -89,6 +103,11 @@ class CompressConfig:
                 f"'{opt}': each entry is 'name value' or 'name' without the leading '-'",
             )
         require(self.fields_every >= 1 and self.checkpoint_every >= 1, f"{s}.fields_every", "must be >= 1")
+
+    @property
+    def pair_friction(self) -> float:
+        """Coulomb coefficient between particles."""
+        return self.friction if self.particle_friction is None else self.particle_friction
 
     @property
     def wall_friction(self) -> float:

@@ -5,7 +5,8 @@
 * ``fields.xdmf`` + ``fields.h5``: time series (time = load parameter t in [0, 1]) of
   the displacement ``u`` (P1 point data), ``von_Mises`` (DG0 cell data, Cauchy stress),
   ``particle_id`` (DG0) and ``contact_pressure`` (P1 point data, nominal pressure of all
-  rigid planes, lumped projection).
+  rigid planes, lumped projection), and with particle contact ``particle_contact_pressure``
+  (P1, nominal pressure between particles, lumped projection).
 * ``summary.json``: configuration, problem size, status and final values (atomic).
 * ``compress.log``: one line per step and per event (step cuts, regularisation ratio).
 
@@ -41,6 +42,10 @@ HISTORY_COLUMNS = (
     "max_von_mises_over_E",
     "newton_iterations",
     "active_contacts",
+    "contact_pairs",
+    "coordination_number",
+    "max_penetration",
+    "contact_passes",
     "strain_energy",
     "regularisation_work",
     "regularisation_ratio",
@@ -50,7 +55,8 @@ HISTORY_COLUMNS = (
 
 
 def step_record(
-    problem, step: int, t: float, iterations: int, step_size: float, forces=None, reg_work=0.0, reg_force=(0, 0, 0)
+    problem, step: int, t: float, iterations: int, step_size: float, forces=None, reg_work=0.0, reg_force=(0, 0, 0),
+    contact=None, passes: int = 1,
 ) -> dict:
     """The history row of the current (converged) state (forces from the contact tractions).
 
@@ -58,7 +64,12 @@ def step_record(
     step just taken (the stepper measures them before u_prev is updated, since friction
     and regularisation depend on the step increment); ``reg_work`` is the regularisation
     work summed over all steps so far, logged against the strain energy (the ratio plays
-    the role of Abaqus' ALLSD/ALLIE).
+    the role of Abaqus' ALLSD/ALLIE). ``contact``: the run's
+    :class:`~fem_app.compress.contact.particle_contact.ParticleContact` (or None): its
+    diagnostics fill ``contact_pairs``, ``coordination_number`` (2 pairs / particles) and
+    ``max_penetration``, its pairs count in ``active_contacts`` (plane contacts + particle
+    pairs), and its pressure goes to ``problem.particle_pressure`` when that exists.
+    ``passes``: outer search/solve passes of the step.
     """
     Lx, Ly, Lz = problem.box
     forces = problem.plane_forces() if forces is None else forces
@@ -67,6 +78,11 @@ def step_record(
     work = reg_work
     vm = problem.update_von_mises()
     active = problem.update_contact_pressure()
+    pairs, coordination, penetration = 0, 0.0, 0.0
+    if contact is not None:
+        diag = contact.diagnostics(problem.u, problem.u_prev)
+        pairs, coordination, penetration = diag["pairs"], diag["coordination"], diag["max_penetration"]
+        _particle_pressure(problem, contact)
     return {
         "step": step,
         "load": t,
@@ -81,13 +97,29 @@ def step_record(
         "max_von_mises": vm,
         "max_von_mises_over_E": vm / problem.cfg.youngs_modulus,
         "newton_iterations": iterations,
-        "active_contacts": active,
+        "active_contacts": active + pairs,
+        "contact_pairs": pairs,
+        "coordination_number": coordination,
+        "max_penetration": penetration,
+        "contact_passes": passes,
         "strain_energy": energy,
         "regularisation_work": work,
         "regularisation_ratio": work / energy if energy > 0 else 0.0,
         "regularisation_force_z": reg_force[2],
         "step_size": step_size,
     }
+
+
+def _particle_pressure(problem, contact) -> None:
+    """problem.particle_pressure = lumped L2 projection of the particle contact pressure (0 off contact)."""
+    pp = getattr(problem, "particle_pressure", None)
+    if pp is None:
+        return
+    w = pp.copy()
+    pp.x.array[:] = 0.0
+    w.x.array[:] = 0.0
+    contact.add_nodal_pressure(pp, w, problem.u, problem.u_prev)
+    np.divide(pp.x.array, w.x.array, out=pp.x.array, where=w.x.array > 0)
 
 
 def history_csv(rows: list[dict]) -> str:
@@ -99,10 +131,13 @@ def history_csv(rows: list[dict]) -> str:
     return buf.getvalue()
 
 
+INT_COLUMNS = ("step", "newton_iterations", "active_contacts", "contact_pairs", "contact_passes")
+
+
 def read_history(path) -> list[dict]:
     with open(path, newline="") as f:
         return [
-            {k: (int(v) if k in ("step", "newton_iterations", "active_contacts") else float(v)) for k, v in r.items()}
+            {k: (int(v) if k in INT_COLUMNS else float(v)) for k, v in r.items()}
             for r in csv.DictReader(f)
         ]
 
@@ -118,6 +153,7 @@ class RunOutputs:
         self.progress = progress and self.rank0
         self.rows: list[dict] = []
         self.t_start = time.perf_counter()
+        self.output_time = 0.0  # wall time (s) spent writing fields and history
         if self.rank0:
             self.dir.mkdir(parents=True, exist_ok=True)
         self.comm.barrier()
@@ -168,6 +204,8 @@ class RunOutputs:
         with _dolfinx.xdmf_file(self.comm, self.xdmf, "a") as f:
             for fn in (p.u, p.von_mises, p.particle_id, p.contact_pressure):
                 f.write_function(fn, t)
+            if getattr(p, "particle_pressure", None) is not None:
+                f.write_function(p.particle_pressure, t)
 
     def write_history(self) -> None:
         if self.rank0:
@@ -175,15 +213,18 @@ class RunOutputs:
 
     def add_step(self, row: dict, fields: bool, eta: float | None = None) -> None:
         self.rows.append(row)
+        t0 = time.perf_counter()
         if fields:
             self.write_fields(row["load"])
         self.write_history()
+        self.output_time += time.perf_counter() - t0
         left = f", {eta:.0f} s left" if eta is not None else ""
         self.say(
             f"step {row['step']:4d}  load {row['load']:.4f}  plate z {row['plate_height']:.5g}  "
             f"vf {row['volume_fraction']:.4f}  F_plate {row['plate_force']:.5g}  F_bottom {row['bottom_force']:.5g}  "
             f"Newton {row['newton_iterations']}  contacts {row['active_contacts']}  "
-            f"reg/strain energy {row['regularisation_ratio']:.2e}{left}"
+            + (f"pairs {row['contact_pairs']} pen {row['max_penetration']:.2e}  " if row.get("contact_pairs") else "")
+            + f"reg/strain energy {row['regularisation_ratio']:.2e}{left}"
         )
 
     def write_summary(self, summary: dict) -> None:

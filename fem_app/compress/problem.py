@@ -169,7 +169,7 @@ class CompressionProblem:
         ds_c = ufl.ds(domain=msh, metadata={"quadrature_degree": cfg.contact_quadrature_degree})
         N = ufl.FacetNormal(msh)
         h = ufl.CellDiameter(msh)
-        gamma = fem.Constant(msh, cfg.nitsche_gamma0) * self.E / h  # a Constant: no recompilation per value
+        gamma = fem.Constant(msh, float(cfg.nitsche_gamma0)) * self.E / h  # a Constant: no recompilation per value
         du_step = u - self.u_prev
         c = self.reg_scale * self.reg_coeff
         R = ufl.inner(P, ufl.grad(v)) * dx_b + c * ufl.inner(du_step, v) * dx_m

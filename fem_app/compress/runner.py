@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 
+from dolfinx import fem
 from mpi4py import MPI
 
 from ..config import to_mapping
@@ -24,6 +25,10 @@ def run_compression(mesh, cell_tags, facet_tags, box, cfg, outdir, **kw) -> dict
     Returns the summary dictionary (also written to summary.json). Raises
     :class:`~fem_app.compress.stepping.StepTooSmall` after writing the outputs when the
     load step falls below ``min_step``.
+
+    Particle-particle contact (:mod:`fem_app.compress.contact`) is added when
+    ``cfg.particle_contact`` is true, or when it is unset, the mesh holds more than one
+    particle and no ``contributions`` are given; its friction is ``cfg.pair_friction``.
     """
     return _run(mesh, cell_tags, facet_tags, box, cfg, outdir, **kw)
 
@@ -46,6 +51,7 @@ def _run(
     problem = CompressionProblem(mesh, cell_tags, facet_tags, box, cfg, shell_offset=shell_offset)
     if resume:
         state, rows = checkpoint.load(outdir, problem)  # before any output is touched
+    contact, contributions = _particle_contact(problem, cfg, tuple(contributions))
     solver = NewtonSolver(problem, contributions)
     out = RunOutputs(outdir, problem, resume=resume, progress=progress)
     if resume:
@@ -55,12 +61,14 @@ def _run(
     else:
         state = StepState(step=0, t=0.0, dt=min(1.0 / cfg.steps, max(cfg.max_step, 1.0 / cfg.steps)))
         problem.set_load(0.0, 0.0)
+        if contact is not None:
+            contact.search(problem.u, problem.u_prev)
         out.say(
             f"compress: {problem.comm.size} rank(s), {problem.V.dofmap.index_map.size_global * 3} dofs, "
             f"{len(problem.particle_ids)} particle(s), plate travel {problem.travel:.6g}, {cfg.material}, "
             f"E {cfg.youngs_modulus:g}, nu {cfg.poisson_ratio:g}, friction {cfg.friction:g}"
         )
-        out.add_step(step_record(problem, 0, 0.0, 0, 0.0), fields=True)
+        out.add_step(step_record(problem, 0, 0.0, 0, 0.0, contact=contact), fields=True)
         checkpoint.save(outdir, problem, state, out.rows)
     status, message = "running", ""
     taken = 0
@@ -84,8 +92,11 @@ def _run(
                 res.forces,
                 out.rows[-1]["regularisation_work"] + res.regularisation_work,
                 res.regularisation_force,
+                contact=contact,
+                passes=solver.passes,
             )
-            out.log(f"step {state.step} Newton residuals {' '.join(f'{r:.3e}' for r in res.residuals)}")
+            passes = getattr(solver, "pass_histories", [res.residuals])
+            out.log(f"step {state.step} Newton residuals " + " | ".join(" ".join(f"{r:.3e}" for r in h) for h in passes))
             out.add_step(row, fields=state.step % cfg.fields_every == 0 or state.t >= 1.0, eta=rate * (1.0 - state.t))
             if state.step % cfg.checkpoint_every == 0 or state.t >= 1.0:
                 checkpoint.save(outdir, problem, state, out.rows)
@@ -110,11 +121,46 @@ def _run(
             "load": state.t,
             "last": out.rows[-1] if out.rows else None,
             "wall_time_s": problem.comm.allreduce(time.perf_counter() - wall0, op=MPI.MAX),
+            "particle_contact": contact is not None,
+            "timings_s": _timings(problem.comm, solver, contributions, out),
         }
         out.write_summary(summary)
         out.say(f"{status}: {message}")
         solver.destroy()
     return summary
+
+
+def _particle_contact(problem, cfg, contributions):
+    """(ParticleContact or None, contributions including its solver adapter)."""
+    use = cfg.particle_contact
+    if use is None:
+        use = len(problem.particle_ids) > 1 and not contributions
+    if not use:
+        return None, contributions
+    from .contact.particle_contact import ParticleContact
+
+    gamma0 = cfg.nitsche_gamma0 if cfg.particle_gamma0 is None else cfg.particle_gamma0
+    contact = ParticleContact.from_problem(problem, friction=cfg.pair_friction, gamma0=float(gamma0),
+                                           margin=cfg.contact_margin)
+    problem.particle_pressure = fem.Function(problem.S1, name="particle_contact_pressure")
+    return contact, contributions + (contact.as_contribution(cfg.contact_search_tol),)
+
+
+def _timings(comm, solver, contributions, out) -> dict:
+    """Wall-time split (max over ranks): contact search, contact assembly, bulk assembly,
+    linear solve (SNES time minus its residual/Jacobian evaluations), matrix setup, output."""
+    t = dict(solver.timings)
+    search = sum(getattr(c, "search_time", 0.0) for c in contributions)
+    linear = t["snes"] - t["contribution_assembly"] - t["bulk_assembly"]
+    local = {
+        "contact_search": search,
+        "contact_assembly": t["contribution_assembly"],
+        "bulk_assembly": t["bulk_assembly"],
+        "linear_solve": max(linear, 0.0),
+        "matrix_setup": t["matrix_setup"],
+        "output": out.output_time,
+    }
+    return {k: comm.allreduce(v, op=MPI.MAX) for k, v in local.items()}
 
 
 __all__ = ["run_compression", "StepTooSmall"]

@@ -16,6 +16,7 @@ residual vector and blocks to the Jacobian; the solver calls them in every evalu
 from __future__ import annotations
 
 import itertools
+import time
 from typing import Protocol
 
 import numpy as np
@@ -38,6 +39,16 @@ class Contribution(Protocol):
     assembly; the solver then sums ghost contributions. ``add_jacobian`` adds blocks with
     ``A.setValuesBlockedLocal...(..., ADD_VALUES)``; write every candidate block in every
     call (zeros are fine), as PETSc squeezes unused slots at the first final assembly.
+
+    Optional methods: ``create_matrix(J_form)`` returns a new preallocated matrix holding
+    the form's pattern plus the contribution's couplings (columns on any rank); when a
+    contribution has it, the solver builds the matrix with it instead of
+    ``insert_sparsity`` (needed under MPI; at most one contribution may have it).
+    ``research(problem) -> (again, pattern_changed)`` is called after a converged Newton
+    solve (outer passes for large sliding): ``again`` asks for another solve from the
+    converged state (e.g. the contact projections moved), ``pattern_changed`` for a new
+    matrix. Passes stop when nothing asks again, when a solve needs no Newton iteration, or
+    after ``cfg.contact_max_passes``.
     """
 
     def begin_step(self, problem) -> bool: ...
@@ -124,18 +135,31 @@ class NewtonSolver:
             opts[self.prefix + k] = v
         self.snes.setFunction(self._residual, self.b)
         self.A = None
-        self._build_matrix()
+        self.passes = 0
+        # wall time (s) by part: contribution terms (begin_step/research are timed by the
+        # contributions themselves), DOLFINx assembly, and the whole SNES solve
+        self.timings = {"contribution_assembly": 0.0, "bulk_assembly": 0.0, "snes": 0.0, "matrix_setup": 0.0}
+        if not any(hasattr(c, "create_matrix") for c in self.contributions):
+            self._build_matrix()  # else at the first begin_step (the couplings come from its search)
         self.snes.setFromOptions()
         self.snes.setConvergenceHistory(reset=True)
 
     def _build_matrix(self):
+        t0 = time.perf_counter()
         if self.A is not None:
             self.A.destroy()
-        self.A = _dolfinx.matrix_with_extra_blocks(
-            self.problem.jacobian_form, [c.insert_sparsity for c in self.contributions]
-        )
+        makers = [c for c in self.contributions if hasattr(c, "create_matrix")]
+        if len(makers) > 1 or (makers and len(self.contributions) > 1):
+            raise ValueError("NewtonSolver: a contribution with create_matrix must be the only contribution")
+        if makers:
+            self.A = makers[0].create_matrix(self.problem.jacobian_form)
+        else:
+            self.A = _dolfinx.matrix_with_extra_blocks(
+                self.problem.jacobian_form, [c.insert_sparsity for c in self.contributions]
+            )
         self.A.setNearNullSpace(self.nullspace)
         self.snes.setJacobian(self._jacobian, self.A)
+        self.timings["matrix_setup"] += time.perf_counter() - t0
 
     def _set_u(self, x):
         u = self.problem.u
@@ -145,36 +169,69 @@ class NewtonSolver:
 
     def _residual(self, snes, x, b):
         self._set_u(x)
+        t0 = time.perf_counter()
         with b.localForm() as bl:
             bl.set(0.0)
             for c in self.contributions:
                 c.add_residual(self.problem, bl.array)
+        t1 = time.perf_counter()
         assemble_vector(b, self.problem.residual_form)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        self.timings["contribution_assembly"] += t1 - t0
+        self.timings["bulk_assembly"] += time.perf_counter() - t1
 
     def _jacobian(self, snes, x, A, P):
+        t0 = time.perf_counter()
         A.zeroEntries()
         if self.contributions:
             for c in self.contributions:
                 c.add_jacobian(self.problem, A)
             A.assemble(PETSc.Mat.AssemblyType.FLUSH)
+        t1 = time.perf_counter()
         assemble_matrix(A, self.problem.jacobian_form)
         A.assemble()
+        self.timings["contribution_assembly"] += t1 - t0
+        self.timings["bulk_assembly"] += time.perf_counter() - t1
 
     def begin_step(self):
-        if any([c.begin_step(self.problem) for c in self.contributions]):
+        if any([c.begin_step(self.problem) for c in self.contributions]) or self.A is None:
             self._build_matrix()
 
-    def solve(self) -> tuple[bool, int, np.ndarray]:
-        """Newton from the current u; returns (converged, iterations, residual norm history)."""
-        self.begin_step()
+    def _snes_solve(self) -> tuple[bool, int, np.ndarray]:
         self.problem.u.vector.copy(self.x)
+        t0 = time.perf_counter()
         self.snes.solve(None, self.x)
+        self.timings["snes"] += time.perf_counter() - t0
         self._set_u(self.x)
         reason = self.snes.getConvergedReason()
         its = self.snes.getIterationNumber()
         hist = np.array(self.snes.getConvergenceHistory()[0][: its + 1])
         return reason > 0, its, hist
+
+    def solve(self) -> tuple[bool, int, np.ndarray]:
+        """Newton from the current u, with outer passes (``research``, class Contribution);
+        returns (converged, Newton iterations summed over passes, residual norms of the last
+        pass that iterated); ``pass_histories`` keeps the residual norms of every pass."""
+        self.begin_step()
+        self.passes = 0
+        total, hists = 0, []
+        refiners = [c for c in self.contributions if hasattr(c, "research")]
+        max_passes = getattr(self.problem.cfg, "contact_max_passes", 1) if refiners else 1
+        while True:
+            ok, its, hist = self._snes_solve()
+            self.passes += 1
+            total += its
+            hists.append(hist)
+            if not ok or (self.passes > 1 and its == 0) or self.passes >= max_passes:
+                break
+            results = [c.research(self.problem) for c in refiners]
+            if not any(again for again, _ in results):
+                break
+            if any(changed for _, changed in results):
+                self._build_matrix()
+        self.pass_histories = hists
+        worked = [h for h in hists if len(h) > 1]
+        return ok, total, (worked[-1] if worked else hists[-1])
 
     def residual_norm(self) -> float:
         """||R(u)|| at the current u."""
@@ -191,7 +248,8 @@ class NewtonSolver:
         objects left to the garbage collector, and ranks holding different garbage at
         PetscFinalize deadlock (a known PETSc 3.18 problem)."""
         for obj in (self.snes, self.A, self.b, self.x, self.nullspace):
-            obj.destroy()
+            if obj is not None:
+                obj.destroy()
         self.problem.destroy()
         opts = PETSc.Options()
         for k in self.options:

@@ -25,6 +25,7 @@ coupling outside it (:attr:`pattern_changed`).
 from __future__ import annotations
 
 import dataclasses
+import time
 
 import numpy as np
 import scipy.sparse as sps
@@ -406,20 +407,47 @@ class ParticleContact:
         pressure.x.scatter_forward()
         weight.x.scatter_forward()
 
-    def as_contribution(self):
-        """An adapter implementing :class:`fem_app.compress.solver.Contribution` for NewtonSolver."""
-        return SolverContribution(self)
+    def as_contribution(self, search_tol: float = 1.0e-3):
+        """An adapter implementing :class:`fem_app.compress.solver.Contribution` for NewtonSolver.
+
+        ``search_tol``: the outer passes stop when the projections move less than
+        search_tol x the smallest contact cell diameter and no point appears or vanishes.
+        """
+        return SolverContribution(self, search_tol)
 
 
 class SolverContribution:
-    """ParticleContact behind the NewtonSolver's Contribution protocol (search at each step start)."""
+    """ParticleContact behind the NewtonSolver's Contribution protocol (search at each step
+    start and after each converged pass; matrix from :meth:`ParticleContact.create_matrix`)."""
 
-    def __init__(self, contact: ParticleContact):
+    def __init__(self, contact: ParticleContact, search_tol: float = 1.0e-3):
         self.contact = contact
+        h = contact.local.diameter()
+        self.h_min = contact.comm.allreduce(float(h.min()) if len(h) else np.inf, op=MPI.MIN)
+        self.search_tol = float(search_tol)
+        self.last_report = None
+        self.searches = 0
+        self.search_time = 0.0  # wall time (s) of all searches
+
+    def _search(self, problem) -> SearchReport:
+        t0 = time.perf_counter()
+        self.last_report = self.contact.search(problem.u, problem.u_prev)
+        self.search_time += time.perf_counter() - t0
+        self.searches += 1
+        return self.last_report
 
     def begin_step(self, problem) -> bool:
-        self.contact.search(problem.u, problem.u_prev)
+        self._search(problem)
         return self.contact.pattern_changed
+
+    def research(self, problem) -> tuple[bool, bool]:
+        """Search again at the converged state: (projections moved or points changed, new pattern needed)."""
+        rep = self._search(problem)
+        again = rep.moved >= self.search_tol * self.h_min or rep.new_points > 0 or rep.lost_points > 0
+        return again, self.contact.pattern_changed
+
+    def create_matrix(self, J_form):
+        return self.contact.create_matrix(J_form)
 
     def insert_sparsity(self, pattern) -> None:
         self.contact.insert_sparsity(pattern)
