@@ -210,11 +210,11 @@ def test_cli_sweep_runs_with_a_runner_module(tmp_path, capsys, monkeypatch):
     assert json.loads((tmp_path / "out" / "study.json").read_text())["frictions"] == [0.0, 0.3]
 
 
-def test_registers_in_the_fem_app_command(monkeypatch, capsys):
-    """Once 'study' is in fem_app.cli.main.SUBCOMMANDS the verbs work through 'fem-app study ...'."""
+def test_registers_in_the_fem_app_command(capsys):
+    """The study verbs work through 'fem-app study ...'."""
     from fem_app.cli import main as cli_main
 
-    monkeypatch.setattr(cli_main, "SUBCOMMANDS", (*cli_main.SUBCOMMANDS, "study"))
+    assert "study" in cli_main.SUBCOMMANDS
     assert cli_main.main(["study", "design", "--pressure", "5 parsecs", "--friction", "0", "--curves", "x"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("fem-app: error: unknown pressure unit 'parsecs'") and err.count("\n") == 1
