@@ -24,6 +24,9 @@ from .errors import ConfigError
 
 T = TypeVar("T")
 
+# The tables a fem_app TOML file may hold (one per stage, plus [run] for the whole pipeline).
+CONFIG_TABLES = ("pack", "mesh", "compress", "study", "run")
+
 
 def load_toml(path: str | Path) -> dict[str, Any]:
     """Read a TOML file; a missing or malformed file is a ConfigError."""

@@ -13,9 +13,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..config import CONFIG_TABLES
 from ._config_flags import add_config_flags, config_from_args
 
-CONFIG_TABLES = ("pack", "afm", "mesh", "compress", "study", "run")
 
 HELP = {
     "material": "constitutive law: compressible Neo-Hookean or Saint Venant-Kirchhoff",

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..config import CONFIG_TABLES
 from ._config_flags import add_config_flags, config_from_args
 
-CONFIG_TABLES = ("pack", "mesh", "compress", "study", "run")
 
 HELPS = {
     "element_size": "element size relative to each particle's smallest semi-axis (0.5: ~300 tets/particle)",

@@ -7,9 +7,9 @@ import sys
 import time
 from pathlib import Path
 
+from ..config import CONFIG_TABLES
 from ._config_flags import add_config_flags, config_from_args
 
-CONFIG_TABLES = ("pack", "mesh", "compress", "study", "run")
 
 HELP = {
     "count": "number of particles N",

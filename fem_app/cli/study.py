@@ -19,7 +19,6 @@ from pathlib import Path
 
 from ..errors import ConfigError, FemAppError
 
-CONFIG_TABLES = ("pack", "mesh", "compress", "study", "run")
 
 
 def add_parser(sub) -> None:
@@ -71,7 +70,7 @@ def add_parser(sub) -> None:
 
 
 def _study_config(path: Path | None):
-    from ..config import from_mapping, load_toml, section
+    from ..config import CONFIG_TABLES, from_mapping, load_toml, section
     from ..study.config import StudyConfig
 
     if path is None:
