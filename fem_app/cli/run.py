@@ -1,0 +1,47 @@
+"""``fem-app run CONFIG.toml [-o DIR] [--resume]``: pack -> mesh -> compress in one go.
+
+The TOML file holds the ``[pack]``, ``[mesh]`` and ``[compress]`` tables of the stage
+commands and an optional ``[run]`` table (``plot``, ``progress``); see
+:mod:`fem_app.pipeline` for the files written. The results directory defaults to
+``results/<config name>``. ``--resume`` skips the stages whose output exists and
+continues an interrupted compression from its checkpoint. Runs serial or under
+``mpirun -n P``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "run",
+        help="the whole pipeline (pack, mesh, compress) from one configuration file",
+        description="Pack, mesh and compress as configured by the [pack], [mesh], [compress] (and optional [run]) "
+        "tables of CONFIG.toml, keeping every stage's output in DIR, and plot the plate force vs volume fraction.",
+    )
+    p.add_argument("config", metavar="CONFIG.toml", type=Path, help="configuration file")
+    p.add_argument("-o", "--output", type=Path, metavar="DIR", help="results directory (default results/<config name>)")
+    p.add_argument("--resume", action="store_true", help="skip finished stages, continue the compression")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress on the terminal")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from mpi4py import MPI
+
+    from ..config import load_toml
+    from ..pipeline import run as run_pipeline
+
+    config = load_toml(args.config)
+    if args.quiet:
+        config = dict(config)
+        config["run"] = {**config.get("run", {}), "progress": False}
+    out = args.output if args.output is not None else Path("results") / args.config.stem
+    summary = run_pipeline(config, out, resume=args.resume)
+    if MPI.COMM_WORLD.rank == 0 and summary is not None:
+        last = summary.get("last") or {}
+        print(f"{out}: {summary['status']}, {summary['steps']} steps, final volume fraction "
+              f"{last.get('volume_fraction', float('nan')):.4f}, plate force {last.get('plate_force', float('nan')):.4g}")
+    return 0

@@ -1,0 +1,238 @@
+"""The whole pipeline in one call: pack -> mesh -> compress, each stage's output kept.
+
+``run(config, directory, resume)`` takes a configuration mapping with the tables
+``[pack]`` (:class:`fem_app.pack.config.PackConfig`), ``[mesh]``
+(:class:`fem_app.mesh.config.MeshConfig`), ``[compress]``
+(:class:`fem_app.compress.config.CompressConfig`) and an optional ``[run]``
+(:class:`RunConfig`), and writes into ``directory``:
+
+* ``config.json``: the configuration actually used (every key, defaults filled in);
+* ``packing.csv`` (+ ``packing.vtu``): the pack stage (generated on rank 0, broadcast);
+* ``mesh.msh``, ``mesh.json``, ``mesh.xdmf`` (+ ``.h5``): the mesh stage (built on rank 0);
+* ``history.csv``, ``fields.xdmf`` (+ ``.h5``), ``summary.json``, ``compress.log``,
+  ``checkpoint.npz``: the compress stage (collective, see :mod:`fem_app.compress.runner`);
+* ``plate_force.png``: plate pressure F / (Lx Ly) over E vs volume fraction (log scale)
+  with the coordination number, drawn from ``history.csv``;
+* ``run.json``: which stages ran or were skipped and their wall times.
+
+With ``resume=True`` a stage whose output is complete is skipped (packing.csv for pack,
+mesh.msh + mesh.json for mesh, a ``completed`` summary.json for compress) and an
+interrupted compression continues from its checkpoint. Without it every stage runs
+again. A study sweep (:mod:`fem_app.study.sweep`) calls this function once per run.
+Collective under MPI: every rank calls it; only rank 0 writes the small files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+from typing import Any, Mapping
+
+from mpi4py import MPI
+
+from .config import from_mapping, to_mapping
+from .errors import ConfigError
+from .fileio import write_text_atomic
+
+TABLES = ("pack", "mesh", "compress", "run")
+IGNORED_TABLES = ("study", "afm")  # other commands' tables, allowed in a shared file
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig:
+    """The ``[run]`` table: ``plot`` (write plate_force.png), ``progress`` (terminal output)."""
+
+    plot: bool = True
+    progress: bool = True
+
+
+@dataclasses.dataclass(frozen=True)
+class PipelineConfig:
+    pack: Any
+    mesh: Any
+    compress: Any
+    run: RunConfig
+
+
+def parse_config(config: Mapping[str, Any]) -> PipelineConfig:
+    """Typed, validated stage configurations of a pipeline mapping (unknown tables rejected)."""
+    from .compress.config import CompressConfig
+    from .mesh.config import MeshConfig
+    from .pack.config import PackConfig
+
+    unknown = sorted(set(config) - set(TABLES) - set(IGNORED_TABLES))
+    if unknown:
+        raise ConfigError(f"unknown table(s) [{'], ['.join(unknown)}] in the run configuration; "
+                          f"allowed: {', '.join(f'[{t}]' for t in TABLES)}")
+    for name in TABLES:
+        if not isinstance(config.get(name, {}), Mapping):
+            raise ConfigError(f"'{name}' must be a table ([{name}]) in the run configuration")
+    comp = from_mapping(CompressConfig, config.get("compress", {}), "compress")
+    if comp.plate_travel is None and comp.final_volume_fraction is None:
+        raise ConfigError("[compress] has no plate motion: set plate_travel or final_volume_fraction")
+    return PipelineConfig(
+        pack=from_mapping(PackConfig, config.get("pack", {}), "pack"),
+        mesh=from_mapping(MeshConfig, config.get("mesh", {}), "mesh"),
+        compress=comp,
+        run=from_mapping(RunConfig, config.get("run", {}), "run"),
+    )
+
+
+def _say(comm, progress: bool, message: str) -> None:
+    if progress and comm.rank == 0:
+        print(message, flush=True)
+
+
+def _pack_stage(cfg, directory: Path, resume: bool, comm, say):
+    """packing.csv (+ .vtu): read it back on resume, else generate on rank 0; the Packing on every rank."""
+    from .mesh.pipeline import on_root
+    from .pack.generate import generate_packing
+    from .pack.packing import read_packing, write_packing, write_packing_vtu
+
+    path = directory / "packing.csv"
+    if resume and comm.bcast(path.is_file() if comm.rank == 0 else None, root=0):
+        say(f"pack: {path.name} exists, skipped")
+        return read_packing(path), True
+
+    def make():
+        packing, report = generate_packing(cfg)
+        write_packing(packing, path)
+        if cfg.export_vtu:
+            write_packing_vtu(packing, path.with_suffix(".vtu"))
+        return packing, report
+
+    result = on_root(comm, make)
+    packing, report = comm.bcast(result, root=0)
+    say(f"pack: {report.count} {cfg.shape}s in {' x '.join(f'{v:g}' for v in cfg.box)}, volume fraction "
+        f"{report.volume_fraction:.4f} ({report.seconds:.1f} s) -> {path.name}")
+    return packing, False
+
+
+def _mesh_stage(cfg, packing, directory: Path, resume: bool, comm, say) -> bool:
+    """mesh.msh/.json/.xdmf from the packing (skipped on resume when present); True if skipped."""
+    from .mesh.pipeline import mesh_packing
+
+    path = directory / "mesh.msh"
+    done = path.is_file() and path.with_suffix(".json").is_file()
+    if resume and comm.bcast(done if comm.rank == 0 else None, root=0):
+        say(f"mesh: {path.name} exists, skipped")
+        return True
+    s = mesh_packing(packing, path, cfg, comm, source="packing.csv")
+    say(f"mesh: {s['count']} particles, {s['cells']} tets, {s['nodes']} nodes -> {path.name}")
+    return False
+
+
+def _compress_done(directory: Path) -> bool:
+    try:
+        return json.loads((directory / "summary.json").read_text())["status"] == "completed"
+    except (OSError, ValueError, KeyError):
+        return False
+
+
+def _compress_stage(cfg, directory: Path, resume: bool, comm, progress: bool, say):
+    """Compress the mesh (resuming from checkpoint.npz when asked); returns (summary, skipped)."""
+    from .compress.checkpoint import NAME as CHECKPOINT
+    from .compress.runner import run_compression
+    from .mesh.io import load_mesh
+
+    if resume and comm.bcast(_compress_done(directory) if comm.rank == 0 else None, root=0):
+        say("compress: summary.json says completed, skipped")
+        return json.loads((directory / "summary.json").read_text()), True
+    can_resume = resume and comm.bcast((directory / CHECKPOINT).is_file() if comm.rank == 0 else None, root=0)
+    loaded = load_mesh(directory / "mesh.xdmf" if (directory / "mesh.xdmf").is_file() else directory / "mesh.msh",
+                       comm)
+    summary = run_compression(loaded.mesh, loaded.cell_tags, loaded.facet_tags, loaded.box, cfg, directory,
+                              resume=can_resume, shell_offset=loaded.shell_offset, progress=progress)
+    return summary, False
+
+
+def run(config: Mapping[str, Any], directory: Path, resume: bool = False, comm=None) -> dict:
+    """Run pack -> mesh -> compress into ``directory`` (module docstring); returns the compress summary.
+
+    A compression stopped at the minimum load step (StepTooSmall) still gets its plot and
+    run.json, then the error is raised again.
+    """
+    comm = MPI.COMM_WORLD if comm is None else comm
+    cfg = parse_config(config)
+    directory = Path(directory)
+    say = lambda m: _say(comm, cfg.run.progress, m)  # noqa: E731
+    if comm.rank == 0:
+        directory.mkdir(parents=True, exist_ok=True)
+        used = {name: to_mapping(getattr(cfg, name)) for name in TABLES}
+        write_text_atomic(directory / "config.json", json.dumps(used, indent=2) + "\n")
+    comm.barrier()
+    stages: dict[str, dict] = {}
+
+    t = time.perf_counter()
+    packing, skipped = _pack_stage(cfg.pack, directory, resume, comm, say)
+    stages["pack"] = {"skipped": skipped, "wall_time_s": time.perf_counter() - t}
+    t = time.perf_counter()
+    # a fresh packing invalidates an old mesh
+    skipped = _mesh_stage(cfg.mesh, packing, directory, resume and stages["pack"]["skipped"], comm, say)
+    stages["mesh"] = {"skipped": skipped, "wall_time_s": time.perf_counter() - t}
+    t = time.perf_counter()
+    error = None
+    summary = None
+    try:
+        fresh_mesh = not (stages["pack"]["skipped"] and stages["mesh"]["skipped"])
+        summary, skipped = _compress_stage(cfg.compress, directory, resume and not fresh_mesh, comm,
+                                           cfg.run.progress, say)
+    except Exception as e:  # StepTooSmall after valid outputs, or a failure: record, plot, re-raise
+        error, skipped = e, False
+    stages["compress"] = {"skipped": skipped, "wall_time_s": comm.allreduce(time.perf_counter() - t, op=MPI.MAX)}
+    if comm.rank == 0:
+        plot = None
+        if cfg.run.plot and (directory / "history.csv").is_file():
+            plot = plate_force_figure(directory / "history.csv", directory / "plate_force.png",
+                                      cfg.compress.youngs_modulus, title=_title(cfg))
+        info = {"stages": stages, "plot": plot.name if plot else None,
+                "status": "failed" if error is not None and summary is None else "done",
+                "error": None if error is None else str(error)}
+        write_text_atomic(directory / "run.json", json.dumps(info, indent=2) + "\n")
+        if plot:
+            say(f"plot: {plot}")
+    comm.barrier()
+    if error is not None:
+        raise error
+    return summary
+
+
+def plate_force_figure(history: Path, path: Path, youngs_modulus: float, title: str = "") -> Path:
+    """PNG of the plate pressure F_plate / (Lx Ly) / E (log scale) vs volume fraction, with
+    the coordination number (right axis) when the history has it; written atomically."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from .fileio import atomic_path
+    from .study.history import read_history
+
+    h = read_history(Path(history).parent)
+    box = json.loads((Path(history).parent / "summary.json").read_text())["box"]
+    vf = h["volume_fraction"]
+    p = h["plate_force"] / (box[0] * box[1]) / youngs_modulus
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    pos = p > 0
+    ax.semilogy(vf[pos], p[pos], "o-", ms=3, color="C0", label="plate pressure / E")
+    ax.set_xlabel("volume fraction")
+    ax.set_ylabel("plate pressure / E", color="C0")
+    ax.grid(True, which="both", alpha=0.3)
+    if h.has("coordination_number"):
+        ax2 = ax.twinx()
+        ax2.plot(vf, h["coordination_number"], "s--", ms=2, color="C3")
+        ax2.set_ylabel("coordination number", color="C3")
+    ax.set_title(title)
+    fig.tight_layout()
+    with atomic_path(Path(path)) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    return Path(path)
+
+
+def _title(cfg: PipelineConfig) -> str:
+    c = cfg.compress
+    return f"{cfg.pack.count} {cfg.pack.shape}s, E = {c.youngs_modulus:g}, f = {c.friction:g}"

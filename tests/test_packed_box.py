@@ -1,0 +1,88 @@
+"""A small packed box compressed past jamming with particle-particle contact in the real solver.
+
+Three spheres (radius R) in a narrow box: two on the bottom, one resting in the gap above
+them, every particle a little off the walls and its neighbours. The plate first pushes the
+top sphere alone (only the floating-body regularisation resists), it slides down between
+the two bottom spheres, then the chain plate -> top -> bottom spheres -> bottom forms and
+the force rises by orders of magnitude (over the force of pushing the top sphere
+alone). Side walls are frictionless, particles and
+plates have f = 0.1. Checked: the run completes, the force rise, the contact chain (2
+pairs, coordination 4/3), penetration a small fraction of the element size, and the
+equilibrium of the bodies: plate force = bottom force + regularisation force (exactly, to
+solver tolerance), so plate = bottom once the regularisation work has died out.
+The MPI version compares ``mpirun -n 2`` with a serial run of the same mesh.
+"""
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from fem_app.compress import simple_meshes
+from fem_app.compress.config import CompressConfig
+from fem_app.compress.outputs import HISTORY_COLUMNS, read_history
+from fem_app.compress.runner import run_compression
+
+R, H = 0.25, 0.125
+CENTRES = [(0.26, 0.26, 0.26), (0.78, 0.26, 0.26), (0.52, 0.26, 0.73)]
+BOX = (1.04, 0.52, 1.0)
+CFG = CompressConfig(plate_travel=0.15, friction=0.1, side_wall_friction=0.0, steps=20, linear_solver="mumps",
+                     regularisation=1e-3)
+
+
+def run(comm, outdir):
+    msh, ct, ft = simple_meshes.spheres(comm, CENTRES, R, H)
+    return run_compression(msh, ct, ft, BOX, CFG, outdir, progress=False)
+
+
+@pytest.fixture(scope="module")
+def history(tmp_path_factory):
+    out = tmp_path_factory.mktemp("packed_box")
+    summary = run(MPI.COMM_SELF, out)
+    assert summary["status"] == "completed"
+    assert summary["particle_contact"]
+    return {k: np.array([r[k] for r in read_history(out / "history.csv")]) for k in HISTORY_COLUMNS}
+
+
+def test_force_rises_by_orders_of_magnitude_after_the_chain_forms(history):
+    plate, bottom = history["plate_force"], history["bottom_force"]
+    first = np.flatnonzero(bottom > 0)[0]  # the chain plate -> particles -> bottom exists
+    assert first > 1
+    assert np.all(bottom[:first] == 0)
+    alone = (plate > 0) & (history["contact_pairs"] == 0)  # the plate pushes the top sphere alone
+    assert alone.sum() >= 2
+    assert plate[-1] > 100 * plate[alone].max()
+    assert plate[-1] > 10 * plate[: first + 1].max()
+    assert history["contact_pairs"][-1] == 2  # top sphere on both bottom spheres
+    assert history["coordination_number"][-1] == pytest.approx(4 / 3)
+    # every plane contact plus the two pairs: plate-top, bottom x2, and the pairs
+    assert history["active_contacts"][-1] >= 3 + 2
+
+
+def test_penetration_stays_a_small_fraction_of_the_element_size(history):
+    assert history["max_penetration"].max() < 0.1 * H
+    assert history["max_penetration"][-1] > 0  # the contact is active (penalty-like Nitsche)
+
+
+def test_plate_and_bottom_forces_balance(history):
+    plate, bottom, reg = history["plate_force"], history["bottom_force"], history["regularisation_force_z"]
+    # the bodies' equilibrium: the plate force goes to the bottom or into the regularisation
+    assert np.abs(plate - bottom + reg).max() < 1e-6 * plate.max()
+    assert abs(plate[-1] - bottom[-1]) < 2e-3 * plate[-1]
+    assert np.all(history["side_wall_force"] >= 0)
+
+
+@pytest.mark.mpi(min_size=2)
+def test_parallel_packed_box_equals_serial(tmp_path):
+    world = MPI.COMM_WORLD
+    base = world.bcast(str(tmp_path), root=0)
+    run(world, f"{base}/np")
+    if world.rank == 0:
+        run(MPI.COMM_SELF, f"{base}/serial")
+    world.barrier()
+    par = read_history(f"{base}/np/history.csv")
+    ser = read_history(f"{base}/serial/history.csv")
+    assert len(par) == len(ser)
+    for a, b in zip(ser, par):
+        for k in ("plate_force", "bottom_force", "volume_fraction", "max_penetration", "coordination_number"):
+            assert b[k] == pytest.approx(a[k], rel=1e-5, abs=1e-9 * max(1.0, abs(ser[-1]["plate_force"]))), k
+        assert b["contact_pairs"] == a["contact_pairs"]
