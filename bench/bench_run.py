@@ -1,0 +1,111 @@
+"""Benchmark of the whole pipeline on Table-2 ellipsoids (issue 5): pack -> mesh -> compress.
+
+For each particle count N (default 50, 200, 500): N Table-2 ellipsoids (Yi, Wang & Sastry
+2006) in a box of aspect 1 : 1 : 2 at the initial volume fraction ``--initial-vf`` (pack
+fraction), friction 0.1 (side walls frictionless), compressed to the (mesh) volume fraction
+``--final-vf`` (default 0.70). Prints per run: wall time, load reached, steps, Newton
+iterations, the time split (contact search, contact assembly, bulk assembly, linear solve,
+matrix setup, output; max over ranks) and the peak memory (max RSS per rank, summed).
+``--max-steps K`` stops each compression after K steps (status "paused"): the per-step
+figures are then measured, the totals are not. Serial or under mpirun::
+
+    .venv/bin/python bench/bench_run.py --counts 50
+    mpirun -n 2 .venv/bin/python bench/bench_run.py --counts 50
+
+Outputs go to ``--output`` (default /tmp/fem_app_bench_run/np<P>/N<N>).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import time
+from pathlib import Path
+
+from mpi4py import MPI
+
+from fem_app.compress.config import CompressConfig
+from fem_app.compress.runner import run_compression
+from fem_app.compress.stepping import StepTooSmall
+from fem_app.mesh.config import MeshConfig
+from fem_app.mesh.io import load_mesh
+from fem_app.mesh.pipeline import mesh_packing, on_root
+from fem_app.pack.config import PackConfig
+from fem_app.pack.generate import generate_packing
+from fem_app.pack.packing import write_packing
+
+TABLE2_VOLUME = 4.0 / 3.0 * 3.141592653589793 * 0.0767 * 0.0604 * 0.0515
+
+
+def box_for(count: int, vf: float) -> tuple[float, float, float]:
+    """Box L x L x 2L holding ``count`` Table-2 ellipsoids at volume fraction ``vf``."""
+    L = (count * TABLE2_VOLUME / vf / 2.0) ** (1.0 / 3.0)
+    return (round(L, 5), round(L, 5), round(2 * L, 5))
+
+
+def bench(count: int, args, comm) -> dict:
+    out = Path(args.output) / f"np{comm.size}" / f"N{count}"
+    if comm.rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    pcfg = PackConfig(count=count, box=box_for(count, args.initial_vf), seed=args.seed, export_vtu=False)
+
+    def pack():
+        packing, _ = generate_packing(pcfg)
+        write_packing(packing, out / "packing.csv")
+        return packing
+
+    packing = comm.bcast(on_root(comm, pack), root=0)
+    t_pack = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    mesh_packing(packing, out / "mesh.msh", MeshConfig(element_size=args.element_size), comm)
+    loaded = load_mesh(out / "mesh.xdmf", comm)
+    t_mesh = time.perf_counter() - t0
+    cfg = CompressConfig(final_volume_fraction=args.final_vf, friction=0.1, side_wall_friction=0.0,
+                         regularisation=args.regularisation, steps=40, easy_iterations=8, grow_factor=2.0,
+                         linear_solver=args.linear_solver, fields_every=10**6)
+    t0 = time.perf_counter()
+    try:
+        s = run_compression(loaded.mesh, loaded.cell_tags, loaded.facet_tags, loaded.box, cfg, out,
+                            shell_offset=loaded.shell_offset, progress=args.progress, max_steps=args.max_steps)
+    except StepTooSmall:
+        s = json.loads((out / "summary.json").read_text()) if comm.rank == 0 else None
+        s = comm.bcast(s, root=0)
+    t_comp = time.perf_counter() - t0
+    rss = comm.allreduce(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, op=MPI.SUM)
+    hist = (out / "history.csv").read_text().splitlines() if comm.rank == 0 else []
+    its = sum(int(line.split(",")[12]) for line in hist[1:]) if hist else 0
+    return dict(N=count, ranks=comm.size, cells=s["cells"], dofs=s["dofs"], status=s["status"], load=s["load"],
+                vf=(s["last"] or {}).get("volume_fraction", float("nan")), steps=s["steps"], newton=its,
+                pack_s=t_pack, mesh_s=t_mesh, compress_s=t_comp, timings=s.get("timings_s", {}), peak_mb=rss)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--counts", type=int, nargs="+", default=[50, 200, 500])
+    ap.add_argument("--initial-vf", type=float, default=0.25)
+    ap.add_argument("--final-vf", type=float, default=0.70)
+    ap.add_argument("--element-size", type=float, default=0.5)
+    ap.add_argument("--regularisation", type=float, default=1e-2)
+    ap.add_argument("--linear-solver", default="mumps", choices=("mumps", "gamg"))
+    ap.add_argument("--max-steps", type=int, default=None)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--progress", action="store_true")
+    ap.add_argument("--output", default="/tmp/fem_app_bench_run")
+    args = ap.parse_args()
+    comm = MPI.COMM_WORLD
+    for n in args.counts:
+        r = bench(n, args, comm)
+        if comm.rank == 0:
+            t = r["timings"]
+            split = ", ".join(f"{k} {v:.1f}" for k, v in t.items())
+            per_it = r["compress_s"] / max(r["newton"], 1)
+            print(f"N={r['N']} np={r['ranks']}: {r['cells']} tets, {r['dofs']} dofs; {r['status']} at load "
+                  f"{r['load']:.3f} (vf {r['vf']:.3f}); {r['steps']} steps, {r['newton']} Newton iterations; wall "
+                  f"pack {r['pack_s']:.1f} s, mesh {r['mesh_s']:.1f} s, compress {r['compress_s']:.1f} s "
+                  f"({per_it:.2f} s/iteration); split [s]: {split}; peak memory {r['peak_mb']:.0f} MB", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,102 @@
+"""``fem-app run CONFIG.toml``: pack -> mesh -> compress in one go, resume, bad input.
+
+A tiny pipeline: 3 spheres in a small box, a short plate travel; checks the files of
+every stage, that the compress history has the particle-contact columns, that the plate
+force balances the bottom force plus the regularisation force, that ``--resume``
+skips every finished stage without changing the results, and that bad configurations
+give a one-line error (exit 2) without starting the run.
+"""
+
+import json
+
+import pytest
+
+from fem_app.cli.main import main
+from fem_app.compress.outputs import read_history
+from fem_app.pack.packing import read_packing
+
+TINY = """
+[pack]
+count = 3
+shape = "sphere"
+axes = [0.06, 0.06, 0.06]
+box = [0.2, 0.2, 0.3]
+seed = 2
+
+[mesh]
+element_size = 1.0
+
+[compress]
+plate_travel = 0.05
+steps = 4
+friction = 0.1
+side_wall_friction = 0.0
+regularisation = 1e-3
+linear_solver = "mumps"
+
+[run]
+plot = true
+"""
+
+FILES = ("config.json", "packing.csv", "packing.vtu", "mesh.msh", "mesh.json", "mesh.xdmf", "history.csv",
+         "fields.xdmf", "fields.h5", "summary.json", "plate_force.png", "run.json")
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("run")
+    cfg = d / "tiny.toml"
+    cfg.write_text(TINY)
+    rc = main(["run", str(cfg), "-o", str(d / "out"), "-q"])
+    return rc, cfg, d / "out"
+
+
+def test_run_writes_every_stage(tiny_run):
+    rc, _, out = tiny_run
+    assert rc == 0
+    for name in FILES:
+        assert (out / name).is_file(), name
+    assert len(read_packing(out / "packing.csv").centres) == 3
+    mesh = json.loads((out / "mesh.json").read_text())
+    assert mesh["count"] == 3
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "completed" and summary["particle_contact"] is True
+    assert summary["config"]["friction"] == 0.1 and summary["box"] == [0.2, 0.2, 0.3]
+    assert set(summary["timings_s"]) >= {"contact_search", "contact_assembly", "bulk_assembly", "linear_solve", "output"}
+    rows = read_history(out / "history.csv")
+    assert rows[-1]["plate_displacement"] == pytest.approx(0.05)
+    for r in rows:
+        assert {"contact_pairs", "coordination_number", "max_penetration"} <= set(r)
+        assert r["plate_force"] - r["bottom_force"] + r["regularisation_force_z"] == pytest.approx(
+            0.0, abs=1e-6 * max(1.0, rows[-1]["plate_force"]))
+    assert (out / "plate_force.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    info = json.loads((out / "run.json").read_text())
+    assert not any(s["skipped"] for s in info["stages"].values())
+
+
+def test_resume_skips_finished_stages(tiny_run, capsys):
+    rc, cfg, out = tiny_run
+    before = (out / "history.csv").read_text(), (out / "packing.csv").read_text()
+    assert main(["run", str(cfg), "-o", str(out), "--resume"]) == 0
+    info = json.loads((out / "run.json").read_text())
+    assert all(s["skipped"] for s in info["stages"].values())
+    assert ((out / "history.csv").read_text(), (out / "packing.csv").read_text()) == before
+    assert "skipped" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        (TINY + "\n[mystery]\nx = 1\n", "unknown table(s) [mystery]"),
+        (TINY.replace("plate_travel = 0.05", ""), "no plate motion"),
+        (TINY.replace("friction = 0.1", "friction = -1.0"), "compress.friction"),
+        (TINY.replace("count = 3", "count = 3\ncolour = 1"), "colour"),
+    ],
+)
+def test_bad_config_is_one_line_exit_2(tmp_path, capsys, text, message):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(text)
+    assert main(["run", str(cfg), "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "out").exists()  # nothing written
