@@ -1,15 +1,13 @@
 #!/usr/bin/env bash
-# Main demo: the pipeline stages that exist so far, on the paper's default case.
-#  1. pack 500 Table-2 ellipsoids in the 1 x 1 x 2 box (volume fraction 0.25)
-#  2. (once the mesh stage has landed) mesh them
-# Outputs go to demos/out/; open demos/out/packing.vtu in ParaView (colour by particle_id).
+# Main demo: the whole pipeline (pack -> mesh -> compress) on a 50-particle bed of Table-2
+# ellipsoids with friction 0.1, from its initial packing past jamming (demos/main_demo.toml).
+# Outputs in demos/out/main_demo/: packing.csv/.vtu, mesh.msh/.json/.xdmf, history.csv,
+# fields.xdmf (+ .h5; open in ParaView), summary.json, compress.log and plate_force.png
+# (plate pressure / E vs volume fraction). Re-running with --resume continues a stopped run.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
-out="$here/out"
+out="$here/out/main_demo"
 mkdir -p "$out"
-fem=("$here/../.venv/bin/fem-app")
-"${fem[@]}" pack -o "$out/packing.csv" --count 500 --seed 1
-if "${fem[@]}" mesh --help >/dev/null 2>&1; then
-  "${fem[@]}" mesh "$out/packing.csv" -o "$out/packing.msh"
-fi
-echo "demo outputs in $out"
+export OMP_NUM_THREADS=1
+"$here/../.venv/bin/fem-app" run "$here/main_demo.toml" -o "$out" "$@"
+echo "demo outputs in $out (plot: $out/plate_force.png)"
