@@ -48,7 +48,8 @@ class Contribution(Protocol):
     solve (outer passes for large sliding): ``again`` asks for another solve from the
     converged state (e.g. the contact projections moved), ``pattern_changed`` for a new
     matrix. Passes stop when nothing asks again, when a solve needs no Newton iteration, or
-    after ``cfg.contact_max_passes``.
+    after ``cfg.contact_max_passes``, or when a pass started with a residual below
+    ``cfg.contact_pass_rtol`` times the first pass's initial residual.
     """
 
     def begin_step(self, problem) -> bool: ...
@@ -223,6 +224,10 @@ class NewtonSolver:
             total += its
             hists.append(hist)
             if not ok or (self.passes > 1 and its == 0) or self.passes >= max_passes:
+                break
+            # the projections' fixed point converges linearly: a pass that started this close
+            # to equilibrium leaves the next one less to do than the tolerance asks
+            if self.passes > 1 and hist[0] <= getattr(self.problem.cfg, "contact_pass_rtol", 0.0) * hists[0][0]:
                 break
             results = [c.research(self.problem) for c in refiners]
             if not any(again for again, _ in results):
