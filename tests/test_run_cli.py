@@ -100,3 +100,31 @@ def test_bad_config_is_one_line_exit_2(tmp_path, capsys, text, message):
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1
     assert not (tmp_path / "out").exists()  # nothing written
+
+
+@pytest.mark.mpi(min_size=2)
+def test_run_under_mpi_equals_serial(tmp_path):
+    from mpi4py import MPI
+
+    world = MPI.COMM_WORLD
+    base = world.bcast(str(tmp_path), root=0)
+    cfg = f"{base}/tiny.toml"
+    if world.rank == 0:
+        with open(cfg, "w") as f:
+            f.write(TINY)
+    world.barrier()
+    assert main(["run", cfg, "-o", f"{base}/np", "-q"]) == 0
+    if world.rank == 0:
+        from fem_app.pipeline import run
+
+        import tomllib
+
+        with open(cfg, "rb") as f:
+            run(tomllib.load(f), f"{base}/serial", comm=MPI.COMM_SELF)
+    world.barrier()
+    par, ser = read_history(f"{base}/np/history.csv"), read_history(f"{base}/serial/history.csv")
+    assert len(par) == len(ser)
+    for a, b in zip(ser, par):
+        for k in ("plate_force", "bottom_force", "volume_fraction", "max_penetration"):
+            assert b[k] == pytest.approx(a[k], rel=1e-6, abs=1e-12), k
+        assert b["contact_pairs"] == a["contact_pairs"]
