@@ -44,6 +44,13 @@ def box_for(count: int, vf: float) -> tuple[float, float, float]:
     return (round(L, 5), round(L, 5), round(2 * L, 5))
 
 
+def _lu_options(args, comm) -> tuple[str, ...]:
+    """Serial runs: PETSc's own LU with nested dissection (2.4x faster than MUMPS at 11k dofs)."""
+    if args.linear_solver == "mumps" and comm.size == 1 and args.serial_lu == "petsc":
+        return ("pc_factor_mat_solver_type petsc", "pc_factor_mat_ordering_type nd")
+    return ()
+
+
 def bench(count: int, args, comm) -> dict:
     out = Path(args.output) / f"np{comm.size}" / f"N{count}"
     if comm.rank == 0:
@@ -64,7 +71,8 @@ def bench(count: int, args, comm) -> dict:
     t_mesh = time.perf_counter() - t0
     cfg = CompressConfig(final_volume_fraction=args.final_vf, friction=0.1, side_wall_friction=0.0,
                          regularisation=args.regularisation, steps=40, easy_iterations=8, grow_factor=2.0,
-                         linear_solver=args.linear_solver, fields_every=10**6)
+                         linear_solver=args.linear_solver, fields_every=10**6, contact_pass_rtol=1e-3,
+                         petsc_options=_lu_options(args, comm))
     t0 = time.perf_counter()
     try:
         s = run_compression(loaded.mesh, loaded.cell_tags, loaded.facet_tags, loaded.box, cfg, out,
@@ -89,6 +97,7 @@ def main():
     ap.add_argument("--element-size", type=float, default=0.5)
     ap.add_argument("--regularisation", type=float, default=1e-2)
     ap.add_argument("--linear-solver", default="mumps", choices=("mumps", "gamg"))
+    ap.add_argument("--serial-lu", default="petsc", choices=("petsc", "mumps"), help="LU package of serial runs")
     ap.add_argument("--max-steps", type=int, default=None)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--progress", action="store_true")

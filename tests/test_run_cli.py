@@ -69,6 +69,9 @@ def test_run_writes_every_stage(tiny_run):
         assert {"contact_pairs", "coordination_number", "max_penetration"} <= set(r)
         assert r["plate_force"] - r["bottom_force"] + r["regularisation_force_z"] == pytest.approx(
             0.0, abs=1e-6 * max(1.0, rows[-1]["plate_force"]))
+    fields = (out / "fields.xdmf").read_text()
+    for name in ("u", "von_Mises", "contact_pressure", "particle_contact_pressure", "particle_id"):
+        assert f'Name="{name}"' in fields, name
     assert (out / "plate_force.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     info = json.loads((out / "run.json").read_text())
     assert not any(s["skipped"] for s in info["stages"].values())
