@@ -86,3 +86,17 @@ def test_parallel_packed_box_equals_serial(tmp_path):
         for k in ("plate_force", "bottom_force", "volume_fraction", "max_penetration", "coordination_number"):
             assert b[k] == pytest.approx(a[k], rel=1e-5, abs=1e-9 * max(1.0, abs(ser[-1]["plate_force"]))), k
         assert b["contact_pairs"] == a["contact_pairs"]
+
+
+def test_paused_run_resumes_to_the_same_history(history, tmp_path):
+    """A run paused after 8 steps and resumed (fresh contact search) reproduces the uninterrupted history."""
+    msh, ct, ft = simple_meshes.spheres(MPI.COMM_SELF, CENTRES, R, H)
+    paused = run_compression(msh, ct, ft, BOX, CFG, tmp_path, progress=False, max_steps=8)
+    assert paused["status"] == "paused"
+    msh, ct, ft = simple_meshes.spheres(MPI.COMM_SELF, CENTRES, R, H)
+    done = run_compression(msh, ct, ft, BOX, CFG, tmp_path, progress=False, resume=True)
+    assert done["status"] == "completed"
+    rows = read_history(tmp_path / "history.csv")
+    assert len(rows) == len(history["step"])
+    for k in ("plate_force", "bottom_force", "max_penetration", "contact_pairs"):
+        assert np.array([r[k] for r in rows]) == pytest.approx(history[k], rel=1e-6, abs=1e-9), k
