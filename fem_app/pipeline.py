@@ -179,7 +179,7 @@ def run(config: Mapping[str, Any], directory: Path, resume: bool = False, comm=N
         fresh_mesh = not (stages["pack"]["skipped"] and stages["mesh"]["skipped"])
         summary, skipped = _compress_stage(cfg.compress, directory, resume and not fresh_mesh, comm,
                                            cfg.run.progress, say)
-    except Exception as e:  # StepTooSmall after valid outputs, or a failure: record, plot, re-raise
+    except (Exception, KeyboardInterrupt) as e:  # StepTooSmall, Ctrl-C or a failure: record, plot, re-raise
         error, skipped = e, False
     stages["compress"] = {"skipped": skipped, "wall_time_s": comm.allreduce(time.perf_counter() - t, op=MPI.MAX)}
     if comm.rank == 0:
