@@ -10,10 +10,11 @@ positive orientation, so two mirrored spheres have identical meshes facing each 
 from __future__ import annotations
 
 import numpy as np
-import ufl
 from mpi4py import MPI
 
 import dolfinx.mesh
+
+from ... import _dolfinx
 
 
 def box_body(n: int, size=(1.0, 1.0, 1.0)):
@@ -64,8 +65,7 @@ def join_bodies(comm, bodies):
     else:
         x, cells, counts = np.zeros((0, 3)), np.zeros((0, 4), np.int64), None
     counts = comm.bcast(counts, root=0)
-    domain = ufl.Mesh(ufl.VectorElement("Lagrange", ufl.tetrahedron, 1))
-    msh = dolfinx.mesh.create_mesh(comm, cells, x, domain)
+    msh = _dolfinx.create_tet_mesh(comm, cells, x)
     bounds = np.cumsum(counts)
     nloc = msh.topology.index_map(3).size_local
     orig = np.asarray(msh.topology.original_cell_index)[:nloc]
