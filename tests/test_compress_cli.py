@@ -106,7 +106,9 @@ def test_killed_run_resumes_to_the_same_history(sphere_mesh, tmp_path):
     proc.wait()
     assert proc.returncode == -signal.SIGKILL, "the run finished before it could be killed"
     res = subprocess.run(args + ["-o", str(tmp_path / "killed"), "--resume"], capture_output=True, text=True)
-    assert res.returncode == 0, res.stderr
+    # full diagnostics: this resume once exited 1 with an empty stderr in a fresh-clone CI run
+    assert res.returncode == 0, (res.returncode, res.stdout[-3000:], res.stderr[-3000:],
+                                 sorted(p.name for p in (tmp_path / "killed").iterdir()))
     full, resumed = read_history(tmp_path / "full" / "history.csv"), read_history(history)
     assert len(full) == len(resumed)
     for a, b in zip(full, resumed):
