@@ -33,16 +33,20 @@ def _finish(comm):
     return msh, ct, ft
 
 
+def _mesh_uniform(vols, h: float) -> None:
+    """Tag the OCC volumes as particles 1..n and mesh them with uniform element size h (rank 0)."""
+    gmsh.model.occ.synchronize()
+    _tag_volumes(vols)
+    gmsh.option.setNumber("Mesh.MeshSizeMax", h)
+    gmsh.option.setNumber("Mesh.MeshSizeMin", h)
+    gmsh.model.mesh.generate(3)
+
+
 def blocks(comm, corners, sizes, h: float):
     """Rectangular blocks (particle ids 1..n): ``corners`` (n,3) lower corners, ``sizes`` (n,3)."""
     _start("blocks")
     if comm.rank == 0:
-        vols = [gmsh.model.occ.addBox(*c, *s) for c, s in zip(np.atleast_2d(corners), np.atleast_2d(sizes))]
-        gmsh.model.occ.synchronize()
-        _tag_volumes(vols)
-        gmsh.option.setNumber("Mesh.MeshSizeMax", h)
-        gmsh.option.setNumber("Mesh.MeshSizeMin", h)
-        gmsh.model.mesh.generate(3)
+        _mesh_uniform([gmsh.model.occ.addBox(*c, *s) for c, s in zip(np.atleast_2d(corners), np.atleast_2d(sizes))], h)
     return _finish(comm)
 
 
@@ -79,10 +83,5 @@ def spheres(comm, centres, radius: float, h: float):
     """Equal spheres (particle ids 1..n) of uniform element size h."""
     _start("spheres")
     if comm.rank == 0:
-        vols = [gmsh.model.occ.addSphere(*map(float, c), radius) for c in np.atleast_2d(centres)]
-        gmsh.model.occ.synchronize()
-        _tag_volumes(vols)
-        gmsh.option.setNumber("Mesh.MeshSizeMax", h)
-        gmsh.option.setNumber("Mesh.MeshSizeMin", h)
-        gmsh.model.mesh.generate(3)
+        _mesh_uniform([gmsh.model.occ.addSphere(*map(float, c), radius) for c in np.atleast_2d(centres)], h)
     return _finish(comm)
