@@ -92,6 +92,46 @@ def test_resume_gives_the_same_history(block, tmp_path):
     assert times["u"] == pytest.approx([r["load"] for r in full])
 
 
+def test_resume_after_a_kill_between_fields_and_checkpoint(block, tmp_path):
+    """A run killed after writing a step's fields but before its checkpoint (emulated by
+    restoring an older checkpoint) resumes: the stale time points are dropped from
+    fields.xdmf/.h5, so the XDMF series has each load exactly once and the history is unchanged."""
+    import shutil
+
+    import h5py
+
+    cfg = CompressConfig(plate_travel=0.1, steps=4, max_step=0.25)
+    out = tmp_path / "killed"
+    run(block, tmp_path / "full")
+    run_compression(*block, BOX, cfg, out, progress=False, max_steps=1)
+    shutil.copy(out / "checkpoint.npz", tmp_path / "step1.npz")
+    run_compression(*block, BOX, cfg, out, progress=False, resume=True, max_steps=2)  # fields of steps 2, 3
+    shutil.copy(tmp_path / "step1.npz", out / "checkpoint.npz")  # "killed" before checkpointing them
+    summary = run_compression(*block, BOX, cfg, out, progress=False, resume=True)
+    assert summary["status"] == "completed"
+    full = read_history(tmp_path / "full" / "history.csv")
+    resumed = read_history(out / "history.csv")
+    assert [r["load"] for r in resumed] == pytest.approx([r["load"] for r in full])
+    for a, b in zip(full, resumed):
+        assert b["plate_force"] == pytest.approx(a["plate_force"], rel=1e-9, abs=1e-12)
+    times, _ = xdmf_times_and_arrays(out / "fields.xdmf")
+    for name in ("u", "von_Mises"):
+        assert times[name] == pytest.approx([r["load"] for r in full])
+    with h5py.File(out / "fields.h5", "r") as f:
+        assert len(f["Function/u"]) == len(full)
+
+
+def test_drop_fields_after(block, tmp_path):
+    from fem_app.compress.outputs import drop_fields_after
+
+    run(block, tmp_path)
+    rows = read_history(tmp_path / "history.csv")
+    assert drop_fields_after(tmp_path / "fields.xdmf", rows[1]["load"]) == 4 * (len(rows) - 2)
+    times, _ = xdmf_times_and_arrays(tmp_path / "fields.xdmf")
+    assert times["u"] == pytest.approx([r["load"] for r in rows[:2]])
+    assert drop_fields_after(tmp_path / "fields.xdmf", rows[1]["load"]) == 0
+
+
 def test_clean_stop_at_minimum_step(block, tmp_path):
     """One Newton iteration per attempt cannot converge: the run stops, outputs stay valid."""
     with pytest.raises(StepTooSmall, match="min_step"):

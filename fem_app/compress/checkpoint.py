@@ -48,6 +48,9 @@ def load(outdir, problem) -> tuple[StepState, list[dict]]:
     path = Path(outdir) / NAME
     if not path.exists():
         raise InputFileError(f"cannot resume: no {NAME} in '{outdir}'; run without --resume")
+    if problem.comm.rank == 0:  # temporary files of a run killed while checkpointing
+        for stale in Path(outdir).glob(".checkpoint.*.tmp.npz"):
+            stale.unlink(missing_ok=True)
     with np.load(path) as data:
         coords, values, st, hist = data["coords"], data["values"], data["state"], str(data["history"])
     x = problem.V.tabulate_dof_coordinates()

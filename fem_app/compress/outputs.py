@@ -25,7 +25,7 @@ import numpy as np
 from mpi4py import MPI
 
 from .. import _dolfinx
-from ..fileio import write_text_atomic
+from ..fileio import atomic_path, write_text_atomic
 
 HISTORY_COLUMNS = (
     "step",
@@ -145,7 +145,7 @@ def read_history(path) -> list[dict]:
 class RunOutputs:
     """Writes the results directory; ``resume=True`` appends to an existing run."""
 
-    def __init__(self, outdir, problem, resume: bool = False, progress: bool = True):
+    def __init__(self, outdir, problem, resume: bool = False, progress: bool = True, resume_load: float | None = None):
         self.dir = Path(outdir)
         self.problem = problem
         self.comm = problem.comm
@@ -158,6 +158,12 @@ class RunOutputs:
             self.dir.mkdir(parents=True, exist_ok=True)
         self.comm.barrier()
         self.xdmf = self.dir / "fields.xdmf"
+        if resume and resume_load is not None and self.xdmf.exists():
+            # a run killed after writing a step's fields but before its checkpoint left time
+            # points that the resumed run computes again: drop them first
+            if self.rank0:
+                drop_fields_after(self.xdmf, resume_load)
+            self.comm.barrier()
         if not (resume and self._fields_readable()):
             if resume and self.xdmf.exists():
                 self._set_aside_damaged_fields()
@@ -231,6 +237,46 @@ class RunOutputs:
         if self.rank0:
             write_text_atomic(self.dir / "summary.json", json.dumps(summary, indent=2, default=_jsonable) + "\n")
 
+
+
+def drop_fields_after(xdmf, t: float) -> int:
+    """Remove from a DOLFINx XDMF time series (and its HDF5 file) every time point > t.
+
+    Serial (rank 0, no other handle open). Returns the number of grids removed. A file
+    that cannot be parsed is left alone (the caller's readability check sets it aside).
+    """
+    import xml.etree.ElementTree as ET
+
+    import h5py
+
+    xdmf = Path(xdmf)
+    ET.register_namespace("xi", "http://www.w3.org/2001/XInclude")
+    try:
+        tree = ET.parse(xdmf)
+    except ET.ParseError:
+        return 0
+    stale, removed = [], 0
+    for series in tree.getroot().iter("Grid"):
+        if series.get("CollectionType") != "Temporal":
+            continue
+        for grid in list(series.findall("Grid")):
+            time_el = grid.find("Time")
+            if time_el is None or float(time_el.get("Value")) <= t + 1e-12:
+                continue
+            stale += [d.text.strip().split(":", 1) for d in grid.iter("DataItem") if d.text and ":" in d.text]
+            series.remove(grid)
+            removed += 1
+    if not removed:
+        return 0
+    h5 = xdmf.with_suffix(".h5")
+    if h5.exists():
+        with h5py.File(h5, "a") as f:
+            for _, path in stale:
+                if path in f:
+                    del f[path]
+    with atomic_path(xdmf) as tmp:
+        tree.write(tmp, xml_declaration=True, encoding="utf-8")
+    return removed
 
 
 def _jsonable(x):

@@ -53,7 +53,7 @@ def _run(
         state, rows = checkpoint.load(outdir, problem)  # before any output is touched
     contact, contributions = _particle_contact(problem, cfg, tuple(contributions))
     solver = NewtonSolver(problem, contributions)
-    out = RunOutputs(outdir, problem, resume=resume, progress=progress)
+    out = RunOutputs(outdir, problem, resume=resume, progress=progress, resume_load=state.t if resume else None)
     if resume:
         out.rows = rows
         out.write_history()
@@ -78,6 +78,8 @@ def _run(
         while state.t < 1.0 - 1e-12:
             if max_steps is not None and taken >= max_steps:
                 status, message = "paused", f"stopped after {taken} steps as requested; continue with --resume"
+                if state.step % cfg.checkpoint_every:
+                    checkpoint.save(outdir, problem, state, out.rows)
                 break
             res = advance(problem, solver, state, log=out.say)
             state = res.state
