@@ -30,7 +30,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .material_np import stress_and_tangent
+from .material_np import NEO_HOOKEAN, neo_hookean_piola, stress_and_tangent
 
 INACTIVE, STICK, SLIP = 0, 1, 2
 
@@ -55,28 +55,45 @@ def contact_kernel(xa, gphi, phi, N, w0, yb, lam, n, dua, dub, mu, lmbda, gamma,
     x = np.empty(3)
     y = np.empty(3)
     du = np.empty(3)
+    T = np.empty(3)
+    G = np.empty((3, 3))
     for q in range(nq):
+        # allocation-free up to the activity test: most candidate points are inactive
         for i in range(3):
             for jj in range(3):
                 s = 0.0
                 for a in range(4):
                     s += xa[q, a, i] * gphi[q, a, jj]
                 F[i, jj] = s
-        x[:] = 0.0
-        y[:] = 0.0
-        du[:] = 0.0
-        for a in range(4):
-            x += phi[q, a] * xa[q, a]
-            du += phi[q, a] * dua[q, a]
-        for j in range(3):
-            y += lam[q, j] * yb[q, j]
-            du -= lam[q, j] * dub[q, j]
+        for i in range(3):
+            xi = 0.0
+            di = 0.0
+            for a in range(4):
+                xi += phi[q, a] * xa[q, a, i]
+                di += phi[q, a] * dua[q, a, i]
+            yi = 0.0
+            for j in range(3):
+                yi += lam[q, j] * yb[q, j, i]
+                di -= lam[q, j] * dub[q, j, i]
+            x[i] = xi
+            y[i] = yi
+            du[i] = di
         nq_ = n[q]
-        g = (y - x) @ nq_
+        g = 0.0
+        for i in range(3):
+            g += (y[i] - x[i]) * nq_[i]
         out_g[q] = g
-        stress_and_tangent(F, mu[q], lmbda[q], law, P, A, want_jac)
-        T = P @ N[q]
-        Tn = T @ nq_
+        if law == NEO_HOOKEAN:
+            neo_hookean_piola(F, mu[q], lmbda[q], P, G)
+        else:
+            stress_and_tangent(F, mu[q], lmbda[q], law, P, A, False)
+        Tn = 0.0
+        for i in range(3):
+            Ti = 0.0
+            for jj in range(3):
+                Ti += P[i, jj] * N[q, jj]
+            T[i] = Ti
+            Tn += Ti * nq_[i]
         ptrial = -Tn - gamma[q] * g
         if not ptrial > 0.0:  # inactive (or NaN from an inverted cell: no contact force)
             res[q, :] = 0.0
@@ -85,6 +102,8 @@ def contact_kernel(xa, gphi, phi, N, w0, yb, lam, n, dua, dub, mu, lmbda, gamma,
             out_p[q] = 0.0
             out_state[q] = INACTIVE
             continue
+        if want_jac:
+            stress_and_tangent(F, mu[q], lmbda[q], law, P, A, True)
         p = ptrial
         Jm[:, :] = 0.0
         for i in range(3):

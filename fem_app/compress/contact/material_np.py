@@ -44,6 +44,35 @@ def _inv3(F):
 
 
 @numba.njit(cache=True)
+def neo_hookean_piola(F, mu, lmbda, P, G):
+    """P (3,3) of the Neo-Hookean law (NH-P) without allocating; G receives F^-T.
+
+    Returns det F; P is NaN for det F <= 0 (as in :func:`stress_and_tangent`).
+    """
+    a, b, c = F[0, 0], F[0, 1], F[0, 2]
+    d, e, f = F[1, 0], F[1, 1], F[1, 2]
+    g, h, i = F[2, 0], F[2, 1], F[2, 2]
+    J = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    if not J > 0.0:
+        P[:, :] = np.nan
+        return J
+    G[0, 0] = (e * i - f * h) / J
+    G[1, 0] = (c * h - b * i) / J
+    G[2, 0] = (b * f - c * e) / J
+    G[0, 1] = (f * g - d * i) / J
+    G[1, 1] = (a * i - c * g) / J
+    G[2, 1] = (c * d - a * f) / J
+    G[0, 2] = (d * h - e * g) / J
+    G[1, 2] = (b * g - a * h) / J
+    G[2, 2] = (a * e - b * d) / J
+    k = lmbda * np.log(J) - mu
+    for r in range(3):
+        for s in range(3):
+            P[r, s] = mu * F[r, s] + k * G[r, s]
+    return J
+
+
+@numba.njit(cache=True)
 def stress_and_tangent(F, mu, lmbda, law, P, A, want_A=True):
     """Fill P (3,3) and, if ``want_A``, A (3,3,3,3) for F (equations NH-P/NH-A or SVK-P/SVK-A).
 

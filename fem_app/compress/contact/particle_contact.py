@@ -17,9 +17,12 @@ converged state and re-solving until the projection no longer moves ("outer pass
 recovers the large-sliding solution; ``search`` reports how far the projections moved
 and how many points appeared or vanished. A pass whose Newton solve needs no iteration
 also ends the loop (points entering the margin with p = 0 change nothing).
-The candidate couplings (each contact point's own cell and the vertex ring of its
-opposite facet) form the matrix pattern; it is rebuilt only when a new search needs a
-coupling outside it (:attr:`pattern_changed`).
+The couplings of the candidate points (each point's own cell with its opposite facet)
+form the matrix pattern; it is grown and the matrix rebuilt only when a new search needs
+a coupling outside it (:attr:`pattern_changed`), and restarted from the current couplings
+once it is more than ``PATTERN_SLACK`` times their number. (Adding the vertex ring of every
+opposite facet in advance, tried first, made the matrix 3x larger than needed and its LU
+factorisation 3x slower, measured on 50 particles: bench/README.md.)
 """
 
 from __future__ import annotations
@@ -28,7 +31,6 @@ import dataclasses
 import time
 
 import numpy as np
-import scipy.sparse as sps
 from mpi4py import MPI
 
 from ...errors import ConfigError
@@ -39,6 +41,9 @@ from .kernels import SLIP, STICK, contact_kernel
 from .material_np import LAW_CODES
 from .search import find_projections
 from .surface import FACET_VERTS, cell_basis_at_quadrature, facet_quadrature, local_surface, triangle_normals
+
+
+PATTERN_SLACK = 2.0  # pattern size / current couplings above which the pattern restarts
 
 
 @dataclasses.dataclass
@@ -194,7 +199,9 @@ class ParticleContact:
         required = assembly.pair_keys(self._pts["nodes"], self._pts["owned"], self.n_global)
         missing = self.keys is None or not np.all(np.isin(required, self.keys))
         if self.comm.allreduce(int(missing), op=MPI.MAX):
-            self.keys = np.union1d(required, self._ring_keys())
+            # grow the pattern by what is missing; start afresh once it holds mostly stale couplings
+            grown = required if self.keys is None else np.union1d(self.keys, required)
+            self.keys = required if len(grown) > PATTERN_SLACK * max(len(required), 1) else grown
             self.pattern_version += 1
             changed = True
         else:
@@ -218,29 +225,6 @@ class ParticleContact:
         lost = int(old["own_facet"].sum()) - int(old["own_facet"][ib].sum())
         return (float(self.comm.allreduce(d, op=MPI.MAX)), self.comm.allreduce(new, op=MPI.SUM),
                 self.comm.allreduce(lost, op=MPI.SUM))
-
-    def _ring_keys(self) -> np.ndarray:
-        """Couplings of each point's cell with the vertex ring of its opposite facet (candidate pattern)."""
-        pts, W = self._pts, self._W["W"]
-        if len(pts["fi"]) == 0:
-            return np.zeros(0, dtype=np.int64)
-        fv = self._W["fv"]
-        fnodes = W.cell_nodes[np.arange(len(W.lf))[:, None], fv]
-        allnodes, inv = np.unique(np.concatenate([W.cell_nodes.ravel(), fnodes.ravel()]), return_inverse=True)
-        fcomp = inv[W.cell_nodes.size :].reshape(-1, 3)
-        ccomp = inv[: W.cell_nodes.size].reshape(-1, 4)
-        nf, nn = len(W.lf), len(allnodes)
-        M = sps.csr_matrix((np.ones(3 * nf), (np.repeat(np.arange(nf), 3), fcomp.ravel())), shape=(nf, nn))
-        ring = ((M @ M.T) @ M).astype(bool).astype(float)  # facet -> nodes of facets sharing a vertex
-        combos, idx = np.unique(np.column_stack([pts["fi"], pts["fj"]]), axis=0, return_index=True)
-        C = sps.csr_matrix((np.ones(4 * len(combos)), (np.repeat(np.arange(len(combos)), 4), ccomp[combos[:, 0]].ravel())),
-                           shape=(len(combos), nn))
-        Q = (C + ring[combos[:, 1]]).astype(bool).astype(float)
-        pat = (Q.T @ Q).tocoo()
-        rows, cols = allnodes[pat.row], allnodes[pat.col]
-        start, end = self.owned_range
-        m = (rows >= start) & (rows < end)
-        return np.unique(rows[m].astype(np.int64) * self.n_global + cols[m].astype(np.int64))
 
     # -- evaluation -------------------------------------------------------------
     def _evaluate(self, u, u_prev, want_jac: bool, only=None):
