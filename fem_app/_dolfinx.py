@@ -186,3 +186,50 @@ def scatter_reverse_add(function) -> None:
     import dolfinx.la
 
     function.x.scatter_reverse(dolfinx.la.ScatterMode.add)
+
+
+# --- rigid-wall contact on the facets near each wall (compress.problem) ------------
+
+
+def facet_tags(msh, facets: np.ndarray, value: int = 1):
+    """MeshTags of dimension tdim - 1 marking the local ``facets`` with ``value``."""
+    facets = np.unique(np.asarray(facets, dtype=np.int32))
+    return dolfinx.mesh.meshtags(msh, msh.topology.dim - 1, facets, np.full(len(facets), value, dtype=np.int32))
+
+
+class FacetMovableForm:
+    """A form compiled once whose exterior-facet integrals can be moved to another facet set.
+
+    ``ufl_form`` must integrate over ``ds(subdomain_data=tags, subdomain_id=1)``; the JIT
+    compilation (and UFL's signature computation, the expensive part) happens here once;
+    :meth:`on_facets` builds the DOLFINx Form for a new facet set from the compiled code
+    (DOLFINx 0.5: the ``Form_float64`` constructor as in ``dolfinx.fem.form``).
+    """
+
+    def __init__(self, ufl_form):
+        import dolfinx.fem.forms as forms
+        from dolfinx import jit
+        from petsc4py import PETSc
+
+        if PETSc.ScalarType != np.float64:
+            raise NotImplementedError("FacetMovableForm needs real double precision PETSc")
+        (domain,) = list(ufl_form.subdomain_data().keys())
+        self.mesh = domain.ufl_cargo()
+        self._ufcx, self._module, self._code = jit.ffcx_jit(
+            self.mesh.comm, ufl_form, form_compiler_params={"scalar_type": "double"}, jit_params={}
+        )
+        self._V = [arg.ufl_function_space()._cpp_object for arg in ufl_form.arguments()]
+        coefficients = ufl_form.coefficients()
+        self._coeffs = [
+            coefficients[self._ufcx.original_coefficient_position[i]]._cpp_object
+            for i in range(self._ufcx.num_coefficients)
+        ]
+        self._constants = [c._cpp_object for c in ufl_form.constants()]
+        self._cls = type("Form", (forms.FormMetaClass, dolfinx.cpp.fem.Form_float64), {})
+
+    def on_facets(self, tags):
+        """The DOLFINx Form integrating over the facets of MeshTags ``tags`` with value 1."""
+        IT = dolfinx.cpp.fem.IntegralType
+        subdomains = {IT.cell: None, IT.exterior_facet: tags, IT.interior_facet: None, IT.vertex: None}
+        return self._cls(self._ufcx, self._V, self._coeffs, self._constants, subdomains, self.mesh,
+                         self._module.ffi, self._code)

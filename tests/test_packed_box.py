@@ -100,3 +100,34 @@ def test_paused_run_resumes_to_the_same_history(history, tmp_path):
     assert len(rows) == len(history["step"])
     for k in ("plate_force", "bottom_force", "max_penetration", "contact_pairs"):
         assert np.array([r[k] for r in rows]) == pytest.approx(history[k], rel=1e-6, abs=1e-9), k
+
+
+def test_wall_terms_on_near_facets_only_change_nothing(history, tmp_path, monkeypatch):
+    """The plane contact terms are integrated only on facets near a plane
+    (CompressionProblem.update_wall_facets). These spheres are two edges across, so at the
+    default reach every facet is near (the module fixture); with a reach of 0.1 edges the
+    set is a fraction of the surface, rebuilt as the spheres move, and the history is the same."""
+    from fem_app.compress import problem as problem_module
+
+    monkeypatch.setattr(problem_module, "WALL_REACH", 0.1)
+    run(MPI.COMM_SELF, tmp_path)
+    every = {k: np.array([r[k] for r in read_history(tmp_path / "history.csv")]) for k in HISTORY_COLUMNS}
+    assert len(every["step"]) == len(history["step"])
+    for k in ("plate_force", "bottom_force", "side_wall_force", "max_von_mises", "volume_fraction",
+              "newton_iterations", "contact_pairs", "max_penetration"):
+        assert every[k] == pytest.approx(history[k], rel=1e-9, abs=1e-12), k
+
+
+def test_near_wall_facet_set_is_small_and_follows_the_plate(monkeypatch):
+    from fem_app.compress import problem as problem_module
+
+    msh, ct, ft = simple_meshes.spheres(MPI.COMM_SELF, CENTRES, R, H)
+    monkeypatch.setattr(problem_module, "WALL_REACH", 0.1)  # these spheres are only 2 edges across
+    p = problem_module.CompressionProblem(msh, ct, ft, BOX, CFG)
+    near0 = int(p._wall_mask.sum())
+    assert 0 < near0 < len(p._wall_mask)  # the top sphere's upper half is far from every plane
+    rebuilds = p.wall_facet_rebuilds
+    p.set_load(0.0, 1.0)  # plate down by 0.15, into the top sphere
+    assert p.update_wall_facets()
+    assert p.wall_facet_rebuilds == rebuilds + 1 and int(p._wall_mask.sum()) > near0
+    assert not p.update_wall_facets()  # nothing moved: the set stays

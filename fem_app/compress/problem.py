@@ -42,6 +42,19 @@ def _cell_volumes(msh) -> np.ndarray:
     return np.abs(np.linalg.det(x[:, 1:] - x[:, :1])) / 6.0
 
 
+WALL_REACH = 0.5  # plane terms are integrated on facets closer than 2 x WALL_REACH x (largest edge)
+
+
+def _max_edge(comm, msh) -> float:
+    """Largest edge length of the (reference) mesh, over all ranks."""
+    nloc = msh.topology.index_map(3).size_local
+    gdm = msh.geometry.dofmap.array.reshape(-1, len(msh.geometry.dofmap.links(0)))[:nloc, :4]
+    x = msh.geometry.x[gdm]
+    edges = [np.linalg.norm(x[:, a] - x[:, b], axis=1) for a in range(4) for b in range(a + 1, 4)]
+    local = float(np.max(edges)) if nloc else 0.0
+    return comm.allreduce(local, op=MPI.MAX)
+
+
 class CompressionProblem:
     """Forms, functions and derived quantities of one compression run.
 
@@ -177,24 +190,37 @@ class CompressionProblem:
             nitsche_plane_contact(pl, u, self.u_prev, v, P, N, gamma, cfg.nitsche_theta, 1e-12 * self.E)
             for pl in self.planes
         ]
-        for ct in self.contacts:
-            R = R + ct.residual * ds_c
-        self.residual_ufl = R
-        self.jacobian_ufl = ufl.derivative(R, u, du)
-        self.residual_form = fem.form(R)
-        self.jacobian_form = fem.form(self.jacobian_ufl)
-        # derived quantities
-        self.force_forms = {
-            ct.plane.name: [fem.form(ct.force[i] * ds_c) for i in range(d)] + [fem.form(ct.pressure * ds_c)]
-            for ct in self.contacts
+        self.residual_form = fem.form(R)  # bulk terms; the plane terms are separate forms (below)
+        self.jacobian_form = fem.form(ufl.derivative(R, u, du))
+        # plane terms, integrated only over the facets near each plane (update_wall_facets)
+        tdim = msh.topology.dim
+        self._ext_facets = _dolfinx.exterior_facets(msh)
+        msh.topology.create_connectivity(tdim - 1, tdim)
+        f2c = msh.topology.connectivity(tdim - 1, tdim)
+        ext_cells = np.array([f2c.links(f)[0] for f in self._ext_facets], dtype=np.int64)
+        self._ext_cell_dofs = self.V.dofmap.list.array.reshape(-1, 4)[ext_cells]
+        self._dof_X = self.V.tabulate_dof_coordinates()
+        self.wall_reach = WALL_REACH * _max_edge(self.comm, msh)
+        placeholder = _dolfinx.facet_tags(msh, self._ext_facets)
+        ds_w = ufl.ds(domain=msh, subdomain_data=placeholder, subdomain_id=1,
+                      metadata={"quadrature_degree": cfg.contact_quadrature_degree})
+        w = ufl.TestFunction(self.S1)
+        wall_residual = sum(ct.residual for ct in self.contacts) * ds_w  # one kernel: one insertion per facet
+        self._wall_templates = {
+            "residual": _dolfinx.FacetMovableForm(wall_residual),
+            "jacobian": _dolfinx.FacetMovableForm(ufl.derivative(wall_residual, u, du)),
+            "force": {ct.plane.name: [_dolfinx.FacetMovableForm(ct.force[i] * ds_w) for i in range(d)]
+                      + [_dolfinx.FacetMovableForm(ct.pressure * ds_w)] for ct in self.contacts},
+            "pressure_node": {ct.plane.name: _dolfinx.FacetMovableForm(ct.pressure * w * ds_w) for ct in self.contacts},
         }
+        self._wall_mask = None
+        self.wall_facet_rebuilds = 0
+        self.update_wall_facets()
+        self.surface_node_form = fem.form(w * ds_c)
         self.strain_energy_form = fem.form(psi * dx_b)
         self.reg_work_form = fem.form(c * ufl.inner(du_step, du_step) * dx_m)
         self.reg_force_form = [fem.form(c * du_step[i] * dx_m) for i in range(d)]
         self.volume_form = fem.form(ufl.det(F) * dx_b)
-        w = ufl.TestFunction(self.S1)
-        self.pressure_node_forms = {ct.plane.name: fem.form(ct.pressure * w * ds_c) for ct in self.contacts}
-        self.surface_node_form = fem.form(w * ds_c)
         ip = _dolfinx.interpolation_points(self.Q0)
         sigma = cauchy_stress(P, F)
         self.von_mises_expr = fem.Expression(von_mises(sigma), ip)
@@ -202,6 +228,46 @@ class CompressionProblem:
         self.von_mises = fem.Function(self.Q0, name="von_Mises")
         self.contact_pressure = fem.Function(self.S1, name="contact_pressure")
         self._detF = fem.Function(self.Q0)
+
+    def update_wall_facets(self) -> bool:
+        """Keep the plane contact terms on the facets that may touch a plane; True if the set grew.
+
+        The terms of all planes (one form, so one matrix insertion per facet) are
+        integrated over the exterior facets whose cell has a node (current position, plate
+        at its current position) closer to some plane than ``2 wall_reach``; the set is
+        rebuilt when a facet comes within ``wall_reach`` (= WALL_REACH x the largest edge)
+        of a plane without being in it. A facet left out has a gap g > wall_reach >= h / 2
+        to every plane, so its trial pressure -T.n - gamma0 E g / h could only be positive
+        under a traction above gamma0 E / 2: its terms are exactly zero, and the results
+        equal those of integrating over every surface facet (tested).
+        """
+        x = self._dof_X + self.u.x.array.reshape(-1, 3)
+        xc = x[self._ext_cell_dofs]
+        gap = np.min([((xc - ct.plane.point.value) @ ct.plane.normal).min(axis=1) for ct in self.contacts], axis=0)
+        mask = self._wall_mask
+        stale = mask is None or bool(np.any((gap < self.wall_reach) & ~mask))
+        if not self.comm.allreduce(stale, op=MPI.LOR):
+            return False
+        grew = mask is not None
+        self._wall_mask = gap < 2.0 * self.wall_reach
+        tags = _dolfinx.facet_tags(self.mesh, self._ext_facets[self._wall_mask])
+        tpl = self._wall_templates
+        self.wall_residual_form = tpl["residual"].on_facets(tags)
+        self.wall_jacobian_form = tpl["jacobian"].on_facets(tags)
+        self.force_forms = {name: [f.on_facets(tags) for f in forms] for name, forms in tpl["force"].items()}
+        self.pressure_node_forms = {name: f.on_facets(tags) for name, f in tpl["pressure_node"].items()}
+        self.wall_facet_rebuilds += 1
+        return grew
+
+    @property
+    def residual_forms(self) -> list:
+        """The linear forms of the residual: bulk, then the planes' contact terms."""
+        return [self.residual_form, self.wall_residual_form]
+
+    @property
+    def jacobian_forms(self) -> list:
+        """The bilinear forms of the Jacobian (the planes' pattern lies inside the bulk's)."""
+        return [self.jacobian_form, self.wall_jacobian_form]
 
     def destroy(self) -> None:
         """Destroy the PETSc vectors wrapping the functions' arrays (see NewtonSolver.destroy)."""

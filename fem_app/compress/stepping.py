@@ -23,6 +23,7 @@ from ..errors import InfeasibleError
 
 BOOST_FACTOR = 4.0  # regularisation multiplier per failed attempt
 MAX_BOOST = 1.0e4
+MAX_WALL_RESOLVES = 3  # re-solves of a step after the near-wall facet sets grew
 
 
 class StepTooSmall(InfeasibleError):
@@ -63,7 +64,14 @@ def advance(problem, solver, state: StepState, log=print) -> StepResult:
         t_new = 1.0 if state.t + dt >= 1.0 - 1e-12 else state.t + dt
         problem.set_load(state.t, t_new)
         problem.initial_guess(dt / state.last_step if state.last_step > 0 else 0.0)
+        problem.update_wall_facets()
         ok, its, hist = solver.solve()
+        for _ in range(MAX_WALL_RESOLVES):
+            # a facet came within reach of a wall during the solve: solve again with its terms
+            if not (ok and problem.update_wall_facets()):
+                break
+            ok, more, hist = solver.solve()
+            its += more
         if ok and problem.min_det_F() <= 0:
             ok = False
         if ok:

@@ -15,7 +15,8 @@ from petsc4py import PETSc
 class ContactNewton:
     """Plain Newton (MUMPS LU, backtracking on the residual norm) on ``problem``'s forms plus the contact.
 
-    ``problem`` needs ``residual_form, jacobian_form, u, u_prev, V, comm`` and
+    ``problem`` needs ``residual_form, jacobian_form, u, u_prev, V, comm`` (and uses
+    ``residual_forms, jacobian_forms, update_wall_facets`` when it has them) and
     ``min_det_F()`` (a :class:`~fem_app.compress.problem.CompressionProblem` has them).
     ``pinned``: owned scalar dofs (local indices) kept at their current values (Dirichlet
     conditions: their residual rows are zeroed and their matrix rows/columns replaced by
@@ -48,7 +49,8 @@ class ContactNewton:
         with self.b.localForm() as bl:
             bl.set(0.0)
             self.contact.add_residual(bl.array, u, p.u_prev)
-        assemble_vector(self.b, p.residual_form)
+        for form in getattr(p, "residual_forms", [p.residual_form]):
+            assemble_vector(self.b, form)
         self.b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         self.b.array[self.pinned_local] = 0.0
         return self.b.norm()
@@ -65,7 +67,8 @@ class ContactNewton:
         self.A.zeroEntries()
         self.contact.add_jacobian(self.A, p.u, p.u_prev)
         self.A.assemble(PETSc.Mat.AssemblyType.FLUSH)
-        assemble_matrix(self.A, p.jacobian_form)
+        for form in getattr(p, "jacobian_forms", [p.jacobian_form]):
+            assemble_matrix(self.A, form)
         self.A.assemble()
         self.A.zeroRowsColumns(self.pinned_global, 1.0)
         self.ksp.setOperators(self.A)
@@ -73,9 +76,15 @@ class ContactNewton:
     def solve(self):
         """Newton from the current u; returns (converged, residual history)."""
         u = self.problem.u
+        near_walls = getattr(self.problem, "update_wall_facets", None)  # CompressionProblem's facet sets
+        if near_walls is not None:
+            near_walls()
         hist = [self.residual()]
         while len(hist) <= self.max_it:
             if hist[-1] <= self.atol or hist[-1] <= self.rtol * hist[0]:
+                if near_walls is not None and near_walls():
+                    hist[-1] = self.residual()  # a facet came near a wall: its terms join, go on
+                    continue
                 return True, hist
             self.jacobian()
             self.ksp.solve(self.b, self.du)
