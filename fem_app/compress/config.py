@@ -54,6 +54,7 @@ class CompressConfig:
     snes_rtol: float = 1.0e-9
     snes_atol: float = 1.0e-10
     snes_max_it: int = 25
+    snes_stagnation: int = 8  # give up when this many iterations did not halve the best residual (0: never)
     petsc_options: tuple[str, ...] = ()
     # outputs
     fields_every: int = 1
@@ -97,6 +98,7 @@ class CompressConfig:
         require(0 < self.min_step <= self.max_step <= 1, f"{s}.min_step", "need 0 < min_step <= max_step <= 1")
         require(self.grow_factor >= 1, f"{s}.grow_factor", "must be >= 1")
         require(self.snes_max_it >= 1, f"{s}.snes_max_it", "must be >= 1")
+        require(self.snes_stagnation >= 0, f"{s}.snes_stagnation", "must be >= 0 (0 disables the test)")
         require(self.snes_rtol > 0 and self.snes_atol > 0, f"{s}.snes_rtol", "tolerances must be > 0")
         for opt in self.petsc_options:
             require(

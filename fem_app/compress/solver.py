@@ -144,6 +144,35 @@ class NewtonSolver:
             self._build_matrix()  # else at the first begin_step (the couplings come from its search)
         self.snes.setFromOptions()
         self.snes.setConvergenceHistory(reset=True)
+        self._fnorms: list[float] = []
+        self.snes.setConvergenceTest(self._converged)
+
+    def _converged(self, snes, it, norms):
+        """PETSc's default test (snes_atol, snes_rtol, snes_max_it; snes_stol is 0) plus a
+        stagnation test: after ``cfg.snes_stagnation`` iterations that did not bring the
+        residual below half of the best one before them, give up (DIVERGED_LOCAL_MIN). A
+        Newton cycling between contact states (stick/slip, open/closed) never converges;
+        the stepper then cuts the step and boosts the regularisation at once instead of
+        after ``snes_max_it`` iterations."""
+        R = PETSc.SNES.ConvergedReason
+        fnorm = float(norms[2])
+        if it == 0:
+            self._fnorms = []
+        h = self._fnorms
+        h.append(fnorm)
+        atol, rtol, _, max_it = snes.getTolerances()
+        if not np.isfinite(fnorm):
+            return R.DIVERGED_FNORM_NAN
+        if fnorm <= atol:
+            return R.CONVERGED_FNORM_ABS
+        if it > 0 and fnorm <= rtol * h[0]:
+            return R.CONVERGED_FNORM_RELATIVE
+        if it >= max_it:
+            return R.DIVERGED_MAX_IT
+        window = getattr(self.problem.cfg, "snes_stagnation", 0)
+        if window and len(h) >= window + 4 and min(h[-window:]) > 0.5 * min(h[:-window]):
+            return R.DIVERGED_LOCAL_MIN
+        return R.ITERATING
 
     def _build_matrix(self):
         t0 = time.perf_counter()

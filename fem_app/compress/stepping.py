@@ -53,6 +53,14 @@ class StepResult:
     forces: dict  # problem.plane_forces() of the converged state (friction needs u_prev of the step)
 
 
+def _reason_name(code: int) -> str:
+    """PETSc's name of a SNES converged reason (e.g. DIVERGED_LOCAL_MIN: stagnated)."""
+    from petsc4py import PETSc
+
+    names = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if k.isupper()}
+    return f"SNES {names.get(code, code)}"
+
+
 def advance(problem, solver, state: StepState, log=print) -> StepResult:
     """Take one converged load step from ``state`` (cutting as needed); updates u and u_prev."""
     cfg = problem.cfg
@@ -81,7 +89,7 @@ def advance(problem, solver, state: StepState, log=print) -> StepResult:
         dt = dt / 2
         boost = min(BOOST_FACTOR * boost, MAX_BOOST)
         log(
-            f"step {state.step + 1}: no convergence (SNES reason {solver.snes.getConvergedReason()}), "
+            f"step {state.step + 1}: no convergence ({_reason_name(solver.snes.getConvergedReason())}), "
             f"cut step to {dt:.3g}, regularisation x{boost:g}; residuals {' '.join(f'{r:.2e}' for r in hist)}"
         )
         if dt < cfg.min_step:
