@@ -69,8 +69,10 @@ def test_patch_uniaxial_stress(block, law, degree):
     problem, results = compress(block, law, degree=degree)
     forces = results[-1][1]
     stretch_t, p33 = uniaxial_stress(law, 1.0 - 0.2 / H)
-    assert forces["plate"][3] == pytest.approx(-p33 * AREA, rel=2e-5)
-    assert forces["bottom"][3] == pytest.approx(-p33 * AREA, rel=2e-5)
+    # the viscous regularisation's drag (alpha E / L^2 x the travel per nominal step) biases
+    # the forces by 2.5e-5 here (tests/test_compress_regularisation.py measures it)
+    assert forces["plate"][3] == pytest.approx(-p33 * AREA, rel=5e-5)
+    assert forces["bottom"][3] == pytest.approx(-p33 * AREA, rel=5e-5)
     assert lateral_stretch(problem) == pytest.approx(stretch_t, rel=3e-5)  # regularisation bias
     # no side-wall contact, no tangential force on the frictionless plate
     for w in ("x0", "x1", "y0", "y1"):
@@ -104,6 +106,6 @@ def test_moduli_per_region_core_and_shell():
         res = advance(problem, solver, state, log=lambda m: None)
         state = res.state
     stretch_t, p33 = uniaxial_stress("neo_hookean", 0.9)
-    assert res.forces["plate"][3] == pytest.approx(-4 * p33 * 0.15, rel=2e-5)
+    assert res.forces["plate"][3] == pytest.approx(-4 * p33 * 0.15, rel=5e-5)  # regularisation bias 2.2e-5
     assert problem.update_von_mises() == pytest.approx(3 * abs(p33) / stretch_t**2, rel=1e-4)
     solver.destroy()

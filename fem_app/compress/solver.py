@@ -160,7 +160,7 @@ class NewtonSolver:
             self._fnorms = []
         h = self._fnorms
         h.append(fnorm)
-        atol, rtol, _, max_it = snes.getTolerances()
+        rtol, atol, _, max_it = snes.getTolerances()
         if not np.isfinite(fnorm):
             return R.DIVERGED_FNORM_NAN
         if fnorm <= atol:

@@ -3,14 +3,17 @@
 Each step moves the plate from t to t + dt and solves with Newton, starting from the
 last converged state plus the last step's increment scaled to the new step size (a
 linear extrapolation: a floating particle pushed by the plate then starts exactly
-right). A step that fails (SNES diverged, or an element inverted, det F <= 0) is undone
+right). The regularisation c (u - u_prev) of :mod:`.problem` is a viscosity in load
+time: its coefficient is scaled by (1 / steps) / dt, so the drag on a particle moving
+at a given rate (displacement per unit load) does not depend on the step size; a
+nominal step (dt = 1 / steps) uses the configured alpha. A step that fails (SNES diverged, or an element inverted, det F <= 0) is undone
 and retried with dt / 2 and, as Abaqus' adaptive stabilisation does, with the
-regularisation coefficient multiplied by ``BOOST_FACTOR`` (a snap-through, e.g. a
+regularisation coefficient multiplied by ``BOOST_FACTOR`` besides (a snap-through, e.g. a
 tilted frictionless particle or a faceted sphere on a mesh vertex rotating flat, needs
 damping rather than a smaller step; at most ``MAX_BOOST``). The boost halves again
 after every step that converged without a cut; the regularisation work of every step
 is logged, so the boost is visible. After a step that needed at most
-``easy_iterations`` Newton iterations dt grows by ``grow_factor`` (capped at
+``easy_iterations`` Newton iterations in each of its solves (contact passes) dt grows by ``grow_factor`` (capped at
 ``max_step``). When dt would fall below ``min_step`` the run stops with
 :class:`StepTooSmall`, leaving the outputs of every converged step in place.
 """
@@ -21,7 +24,7 @@ import dataclasses
 
 from ..errors import InfeasibleError
 
-BOOST_FACTOR = 4.0  # regularisation multiplier per failed attempt
+BOOST_FACTOR = 2.0  # regularisation multiplier per failed attempt (x 2 more from the halved step)
 MAX_BOOST = 1.0e4
 MAX_WALL_RESOLVES = 3  # re-solves of a step after the near-wall facet sets grew
 
@@ -68,8 +71,10 @@ def advance(problem, solver, state: StepState, log=print) -> StepResult:
     cuts = 0
     boost = state.boost
     while True:
-        problem.reg_scale.value = boost
         t_new = 1.0 if state.t + dt >= 1.0 - 1e-12 else state.t + dt
+        # a viscosity in load time: c (u - u_prev) with c ~ 1/dt is a drag ~ velocity, the
+        # same for any step size (a nominal step 1/steps has the configured coefficient)
+        problem.reg_scale.value = boost / (cfg.steps * (t_new - state.t))
         problem.set_load(state.t, t_new)
         problem.initial_guess(dt / state.last_step if state.last_step > 0 else 0.0)
         problem.update_wall_facets()
@@ -94,7 +99,6 @@ def advance(problem, solver, state: StepState, log=print) -> StepResult:
         )
         if dt < cfg.min_step:
             problem.set_load(state.t, state.t)
-            problem.reg_scale.value = state.boost
             raise StepTooSmall(
                 f"load step fell below min_step = {cfg.min_step:g} at plate displacement "
                 f"{state.t * problem.travel:.6g} (step {state.step}); outputs up to that step are valid; "
@@ -105,7 +109,10 @@ def advance(problem, solver, state: StepState, log=print) -> StepResult:
     reg_force = [problem.assemble_scalar(f) for f in problem.reg_force_form]
     forces = problem.plane_forces()
     problem.commit_step()
-    grow = cfg.grow_factor if (its <= cfg.easy_iterations and cuts == 0) else 1.0
+    # easy: no pass of the step needed more than easy_iterations (the outer contact passes
+    # after the first are short corrections; their sum would never count as easy)
+    hardest = max((len(h) - 1 for h in getattr(solver, "pass_histories", [])), default=its)
+    grow = cfg.grow_factor if (hardest <= cfg.easy_iterations and cuts == 0) else 1.0
     new_dt = min(max(taken, dt) * grow, cfg.max_step)
     new_state = StepState(step=state.step + 1, t=t_new, dt=new_dt, last_step=taken, boost=boost if cuts else max(1.0, boost / 2))
     return StepResult(new_state, its, [float(r) for r in hist], taken, cuts, work, reg_force, forces)
