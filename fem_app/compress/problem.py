@@ -12,10 +12,16 @@ with F = I + grad u, P = d psi/dF (:mod:`.materials`), the Nitsche contact terms
     c = alpha E_b / L_b^2,
 
 where L_b = (6 V_b / pi)^(1/3) is the equivalent diameter of particle b and u_prev the
-last converged load step (the load stepper may boost c temporarily, see
-:mod:`.stepping`). c acts only on the step increment, so it does not accumulate
-over the loading; its work int c |u - u_prev|^2 dX is logged against the strain energy
-int psi dX. It makes the Jacobian non-singular for particles that touch nothing.
+last converged load step. The load stepper multiplies c by ``reg_scale`` = (1 / steps)
+/ dt (times a temporary boost after failed attempts, see :mod:`.stepping`): c (u - u_prev)
+is then a viscous drag on the load-time velocity (u - u_prev) / dt, independent of the
+step size, with alpha the coefficient of a nominal step 1 / steps. It acts only on the
+step increment, so it does not accumulate over the loading; its work int c |u - u_prev|^2
+dX is logged against the strain energy int psi dX. It makes the Jacobian non-singular
+for particles that touch nothing.
+
+The plane contact terms are integrated only over the exterior facets near a plane
+(:meth:`CompressionProblem.update_wall_facets`); the others contribute exact zeros.
 
 The plate moves by t * D (t in [0, 1] the load parameter, D = (s_x, s_y, -travel)).
 """

@@ -17,12 +17,17 @@ converged state and re-solving until the projection no longer moves ("outer pass
 recovers the large-sliding solution; ``search`` reports how far the projections moved
 and how many points appeared or vanished. A pass whose Newton solve needs no iteration
 also ends the loop (points entering the margin with p = 0 change nothing).
-The couplings of the candidate points (each point's own cell with its opposite facet)
-form the matrix pattern; it is grown and the matrix rebuilt only when a new search needs
-a coupling outside it (:attr:`pattern_changed`), and restarted from the current couplings
-once it is more than ``PATTERN_SLACK`` times their number. (Adding the vertex ring of every
-opposite facet in advance, tried first, made the matrix 3x larger than needed and its LU
-factorisation 3x slower, measured on 50 particles: bench/README.md.)
+The couplings (each point's own cell with its opposite facet) of the points in or near
+contact (gap below ``PATTERN_GAP`` cell diameters at the search) form the matrix pattern;
+it is grown and the matrix rebuilt only when a new search needs a coupling outside it
+(:attr:`pattern_changed`), and restarted from the current couplings once it is more than
+``PATTERN_SLACK`` times their number. A candidate point farther away that closes its gap
+during a Newton pass gets its slots allocated when its block is first added (PETSc's
+NEW_NONZERO_ALLOCATION_ERR is switched off; PETSc then redoes the symbolic factorisation).
+Most candidates never touch (4 % were active late in a 50-particle compression), so this
+matrix is half as large as one holding every candidate and its LU 3.7x faster; adding the
+vertex ring of every opposite facet in advance, tried first, made it 3x larger still
+(bench/README.md).
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ import time
 
 import numpy as np
 from mpi4py import MPI
+from petsc4py import PETSc
 
 from ...errors import ConfigError
 from ..materials import lame
@@ -44,6 +50,7 @@ from .surface import FACET_VERTS, cell_basis_at_quadrature, facet_quadrature, lo
 
 
 PATTERN_SLACK = 2.0  # pattern size / current couplings above which the pattern restarts
+PATTERN_GAP = 0.1  # points with a gap below this x their cell diameter are in the matrix pattern
 
 
 @dataclasses.dataclass
@@ -196,7 +203,10 @@ class ParticleContact:
                          nodes=nodes[keep], owned=owned[keep], y=y[keep],
                          own_facet=(W.owner[fi[keep]] == self.comm.rank))
         moved, new_points, lost_points = self._moved(old, W)
-        required = assembly.pair_keys(self._pts["nodes"], self._pts["owned"], self.n_global)
+        # the pattern holds the couplings of the points in (or near) contact; a point that
+        # closes a larger gap during the pass gets its slots allocated on insertion
+        near = (g[q] < PATTERN_GAP * h[fi])[keep]
+        required = assembly.pair_keys(self._pts["nodes"][near], self._pts["owned"][near], self.n_global)
         missing = self.keys is None or not np.all(np.isin(required, self.keys))
         if self.comm.allreduce(int(missing), op=MPI.MAX):
             # grow the pattern by what is missing; start afresh once it holds mostly stale couplings
@@ -293,6 +303,7 @@ class ParticleContact:
         first final assembly keeps all of them (later assemblies keep the slots).
         """
         _, jac, _, _, _, active = self._evaluate(u, u_prev, want_jac=True)
+        A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)  # points that closed a gap
         if not A.assembled and self.keys is not None:
             assembly.write_zero_blocks(A, self.keys, self.n_global)
         assembly.add_blocks(A, self._pts["nodes"][active], self._pts["owned"][active], jac)
