@@ -188,3 +188,37 @@ def test_nodal_pressure_integrates_to_the_contact_force():
     assert np.all(p.x.array >= 0) and np.count_nonzero(p.x.array) > 10
     fp = d["facet_pressure"]
     assert len(fp) == len(pc.facets) and fp.max() > 0 and np.all(fp >= 0)
+
+
+def test_points_closing_a_gap_get_their_slots_on_insertion():
+    """Searched with a gap of 0.12 (candidates within the margin, but beyond PATTERN_GAP of
+    the cell diameter, so outside the matrix pattern), then pressed into contact within the
+    same pass: add_jacobian allocates the new couplings (no PETSc error) and the Jacobian
+    still matches finite differences."""
+    from fem_app.compress.contact.particle_contact import PATTERN_GAP
+
+    msh, ct, ft = _two_blocks()
+    V = fem.VectorFunctionSpace(msh, ("Lagrange", 1))
+    up = fem.Function(V)
+    pc = ParticleContact(msh, ct, ft, V, E, NU, friction=0.07, gamma0=50.0)
+    lifted = _field(V, press=-0.1)
+    rep = pc.search(lifted, up)
+    assert rep.points > 0  # candidates exist
+    assert 0.12 > PATTERN_GAP * pc.local.diameter().max()  # ... but none is near contact
+    J = fem.form(ufl.inner(ufl.TrialFunction(V), ufl.TestFunction(V)) * ufl.dx)
+    A = pc.create_matrix(J)
+    nnz0 = A.getInfo()["nz_used"]
+    u = _field(V)  # pressed: overlap 0.01
+    A.zeroEntries()
+    pc.add_jacobian(A, u, up)
+    A.assemble()
+    assert A.getInfo()["nz_used"] > nnz0
+    rng = np.random.default_rng(1)
+    w = rng.standard_normal(u.x.array.shape)
+    wv, Aw = A.createVecRight(), A.createVecLeft()
+    wv.array[:] = w
+    A.mult(wv, Aw)
+    eps = 1e-7
+    fd = (_residual(pc, V, u.x.array + eps * w, up) - _residual(pc, V, u.x.array - eps * w, up)) / (2 * eps)
+    assert np.linalg.norm(fd) > 1.0
+    assert np.linalg.norm(fd - Aw.array) <= 1e-6 * np.linalg.norm(fd)
