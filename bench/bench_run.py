@@ -2,7 +2,7 @@
 
 For each particle count N (default 50, 200, 500): N Table-2 ellipsoids (Yi, Wang & Sastry
 2006) in a box of aspect 1 : 1 : 2 at the initial volume fraction ``--initial-vf`` (pack
-fraction), friction 0.1 (side walls frictionless), compressed to the (mesh) volume fraction
+fraction, default 0.55 as in the main demo), friction 0.1 (side walls frictionless), compressed to the (mesh) volume fraction
 ``--final-vf`` (default 0.70). Prints per run: wall time, load reached, steps, Newton
 iterations, the time split (contact search, contact assembly, bulk assembly, linear solve,
 matrix setup, output; max over ranks) and the peak memory (max RSS per rank, summed).
@@ -71,8 +71,8 @@ def bench(count: int, args, comm) -> dict:
     t_mesh = time.perf_counter() - t0
     cfg = CompressConfig(final_volume_fraction=args.final_vf, friction=0.1, side_wall_friction=0.0,
                          regularisation=args.regularisation, steps=40, easy_iterations=8, grow_factor=2.0,
-                         linear_solver=args.linear_solver, fields_every=10**6, contact_pass_rtol=1e-3,
-                         petsc_options=_lu_options(args, comm))
+                         linear_solver=args.linear_solver, fields_every=10**6, contact_pass_rtol=1e-2,
+                         snes_rtol=1e-8, petsc_options=_lu_options(args, comm))
     t0 = time.perf_counter()
     try:
         s = run_compression(loaded.mesh, loaded.cell_tags, loaded.facet_tags, loaded.box, cfg, out,
@@ -92,7 +92,7 @@ def bench(count: int, args, comm) -> dict:
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--counts", type=int, nargs="+", default=[50, 200, 500])
-    ap.add_argument("--initial-vf", type=float, default=0.25)
+    ap.add_argument("--initial-vf", type=float, default=0.55, help="packing fraction (as the main demo)")
     ap.add_argument("--final-vf", type=float, default=0.70)
     ap.add_argument("--element-size", type=float, default=0.5)
     ap.add_argument("--regularisation", type=float, default=1e-2)
