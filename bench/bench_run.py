@@ -47,7 +47,7 @@ def box_for(count: int, vf: float) -> tuple[float, float, float]:
 def _lu_options(args, comm) -> tuple[str, ...]:
     """Serial runs: PETSc's own LU with nested dissection (2.4x faster than MUMPS at 11k dofs)."""
     if args.linear_solver == "mumps" and comm.size == 1 and args.serial_lu == "petsc":
-        return ("pc_factor_mat_solver_type petsc", "pc_factor_mat_ordering_type qmd")
+        return ("pc_factor_mat_solver_type petsc", "pc_factor_mat_ordering_type amd")
     return ()
 
 
