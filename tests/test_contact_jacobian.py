@@ -42,6 +42,18 @@ def _residual(pc, V, arr, up):
     return b
 
 
+def _assert_matches_finite_differences(pc, V, A, u, up, seed):
+    """A w equals the central difference of the contact residual along a random w (rel. 1e-6)."""
+    w = np.random.default_rng(seed).standard_normal(u.x.array.shape)
+    wv, Aw = A.createVecRight(), A.createVecLeft()
+    wv.array[:] = w
+    A.mult(wv, Aw)
+    eps = 1e-7
+    fd = (_residual(pc, V, u.x.array + eps * w, up) - _residual(pc, V, u.x.array - eps * w, up)) / (2 * eps)
+    assert np.linalg.norm(fd) > 1.0
+    assert np.linalg.norm(fd - Aw.array) <= 1e-6 * np.linalg.norm(fd)
+
+
 @pytest.mark.parametrize("friction, state", [(0.0, "frictionless"), (0.07, "mixed"), (5.0, "stick"), (0.02, "slip")])
 def test_jacobian_matches_finite_differences(friction, state):
     msh, ct, ft = _two_blocks()
@@ -61,15 +73,7 @@ def test_jacobian_matches_finite_differences(friction, state):
     A.zeroEntries()
     pc.add_jacobian(A, u, up)
     A.assemble()
-    rng = np.random.default_rng(0)
-    w = rng.standard_normal(u.x.array.shape)
-    wv, Aw = A.createVecRight(), A.createVecLeft()
-    wv.array[:] = w
-    A.mult(wv, Aw)
-    eps = 1e-7
-    fd = (_residual(pc, V, u.x.array + eps * w, up) - _residual(pc, V, u.x.array - eps * w, up)) / (2 * eps)
-    assert np.linalg.norm(fd) > 1.0
-    assert np.linalg.norm(fd - Aw.array) <= 1e-6 * np.linalg.norm(fd)
+    _assert_matches_finite_differences(pc, V, A, u, up, seed=0)
 
 
 def test_residual_balances_linear_momentum():
@@ -213,12 +217,4 @@ def test_points_closing_a_gap_get_their_slots_on_insertion():
     pc.add_jacobian(A, u, up)
     A.assemble()
     assert A.getInfo()["nz_used"] > nnz0
-    rng = np.random.default_rng(1)
-    w = rng.standard_normal(u.x.array.shape)
-    wv, Aw = A.createVecRight(), A.createVecLeft()
-    wv.array[:] = w
-    A.mult(wv, Aw)
-    eps = 1e-7
-    fd = (_residual(pc, V, u.x.array + eps * w, up) - _residual(pc, V, u.x.array - eps * w, up)) / (2 * eps)
-    assert np.linalg.norm(fd) > 1.0
-    assert np.linalg.norm(fd - Aw.array) <= 1e-6 * np.linalg.norm(fd)
+    _assert_matches_finite_differences(pc, V, A, u, up, seed=1)

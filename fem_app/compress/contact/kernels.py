@@ -84,7 +84,7 @@ def contact_kernel(xa, gphi, phi, N, w0, yb, lam, n, dua, dub, mu, lmbda, gamma,
             g += (y[i] - x[i]) * nq_[i]
         out_g[q] = g
         if law == NEO_HOOKEAN:
-            neo_hookean_piola(F, mu[q], lmbda[q], P, G)
+            neo_hookean_piola(F, mu[q], lmbda[q], P, G)  # G: scratch for F^-1
         else:
             stress_and_tangent(F, mu[q], lmbda[q], law, P, A, False)
         Tn = 0.0

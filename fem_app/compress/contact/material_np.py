@@ -25,12 +25,14 @@ LAW_CODES = {"neo_hookean": NEO_HOOKEAN, "svk": SVK}
 
 
 @numba.njit(cache=True)
-def _inv3(F):
+def _inv3_into(F, inv):
+    """inv = F^-1 (3x3, in place); returns J = det F (inv is left untouched when J == 0)."""
     a, b, c = F[0, 0], F[0, 1], F[0, 2]
     d, e, f = F[1, 0], F[1, 1], F[1, 2]
     g, h, i = F[2, 0], F[2, 1], F[2, 2]
     J = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
-    inv = np.empty((3, 3))
+    if J == 0.0:
+        return J
     inv[0, 0] = (e * i - f * h) / J
     inv[0, 1] = (c * h - b * i) / J
     inv[0, 2] = (b * f - c * e) / J
@@ -40,35 +42,23 @@ def _inv3(F):
     inv[2, 0] = (d * h - e * g) / J
     inv[2, 1] = (b * g - a * h) / J
     inv[2, 2] = (a * e - b * d) / J
-    return J, inv
+    return J
 
 
 @numba.njit(cache=True)
-def neo_hookean_piola(F, mu, lmbda, P, G):
-    """P (3,3) of the Neo-Hookean law (NH-P) without allocating; G receives F^-T.
+def neo_hookean_piola(F, mu, lmbda, P, Finv):
+    """P (3,3) of the Neo-Hookean law (NH-P) without allocating; Finv receives F^-1.
 
     Returns det F; P is NaN for det F <= 0 (as in :func:`stress_and_tangent`).
     """
-    a, b, c = F[0, 0], F[0, 1], F[0, 2]
-    d, e, f = F[1, 0], F[1, 1], F[1, 2]
-    g, h, i = F[2, 0], F[2, 1], F[2, 2]
-    J = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    J = _inv3_into(F, Finv)
     if not J > 0.0:
         P[:, :] = np.nan
         return J
-    G[0, 0] = (e * i - f * h) / J
-    G[1, 0] = (c * h - b * i) / J
-    G[2, 0] = (b * f - c * e) / J
-    G[0, 1] = (f * g - d * i) / J
-    G[1, 1] = (a * i - c * g) / J
-    G[2, 1] = (c * d - a * f) / J
-    G[0, 2] = (d * h - e * g) / J
-    G[1, 2] = (b * g - a * h) / J
-    G[2, 2] = (a * e - b * d) / J
     k = lmbda * np.log(J) - mu
     for r in range(3):
         for s in range(3):
-            P[r, s] = mu * F[r, s] + k * G[r, s]
+            P[r, s] = mu * F[r, s] + k * Finv[s, r]
     return J
 
 
@@ -80,7 +70,8 @@ def stress_and_tangent(F, mu, lmbda, law, P, A, want_A=True):
     to NaN so the caller's Newton step is rejected.
     """
     if law == NEO_HOOKEAN:
-        J, Finv = _inv3(F)
+        Finv = np.empty((3, 3))
+        J = _inv3_into(F, Finv)
         if J <= 0.0:
             P[:, :] = np.nan
             A[:, :, :, :] = np.nan
