@@ -50,6 +50,7 @@ HELP = {
     "snes_rtol": "Newton relative residual tolerance",
     "snes_atol": "Newton absolute residual tolerance, in units of E L^2",
     "snes_max_it": "Newton iterations before the step is cut",
+    "snes_stagnation": "stop a Newton solve after this many iterations without halving the best residual (0: never)",
     "petsc_options": "extra PETSc options 'name value' (without '-'), e.g. 'ksp_type gmres'",
     "fields_every": "write fields.xdmf every N steps (and the last)",
     "checkpoint_every": "write the checkpoint every N steps (and the last)",
