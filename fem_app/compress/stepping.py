@@ -6,15 +6,16 @@ linear extrapolation: a floating particle pushed by the plate then starts exactl
 right). The regularisation c (u - u_prev) of :mod:`.problem` is a viscosity in load
 time: its coefficient is scaled by (1 / steps) / dt, so the drag on a particle moving
 at a given rate (displacement per unit load) does not depend on the step size; a
-nominal step (dt = 1 / steps) uses the configured alpha. A step that fails (SNES diverged, or an element inverted, det F <= 0) is undone
-and retried with dt / 2 and, as Abaqus' adaptive stabilisation does, with the
+nominal step (dt = 1 / steps) uses the configured alpha. A step that fails (SNES
+diverged, or an element inverted, det F <= 0) is undone and retried with dt / 2 and,
+as Abaqus' adaptive stabilisation does, with the
 regularisation coefficient multiplied by ``BOOST_FACTOR`` besides (a snap-through, e.g. a
 tilted frictionless particle or a faceted sphere on a mesh vertex rotating flat, needs
 damping rather than a smaller step; at most ``MAX_BOOST``). The boost halves again
 after every step that converged without a cut; the regularisation work of every step
 is logged, so the boost is visible. After a step that needed at most
-``easy_iterations`` Newton iterations in each of its solves (contact passes) dt grows by ``grow_factor`` (capped at
-``max_step``). When dt would fall below ``min_step`` the run stops with
+``easy_iterations`` Newton iterations in each of its solves (contact passes) dt grows
+by ``grow_factor`` (capped at ``max_step``). When dt would fall below ``min_step`` the run stops with
 :class:`StepTooSmall`, leaving the outputs of every converged step in place.
 """
 
@@ -95,7 +96,7 @@ def advance(problem, solver, state: StepState, log=print) -> StepResult:
         boost = min(BOOST_FACTOR * boost, MAX_BOOST)
         log(
             f"step {state.step + 1}: no convergence ({_reason_name(solver.snes.getConvergedReason())}), "
-            f"cut step to {dt:.3g}, regularisation x{boost:g}; residuals {' '.join(f'{r:.2e}' for r in hist)}"
+            f"cut step to {dt:.3g}, regularisation boost x{boost:g}; residuals {' '.join(f'{r:.2e}' for r in hist)}"
         )
         if dt < cfg.min_step:
             problem.set_load(state.t, state.t)
