@@ -93,7 +93,9 @@ def test_killed_run_resumes_to_the_same_history(sphere_mesh, tmp_path):
 
     args = [sys.executable, "-m", "fem_app.cli.main", "compress", str(sphere_mesh),
             "--plate-travel", "0.008", "--steps", "8", "-q"]
-    subprocess.run(args + ["-o", str(tmp_path / "full")], check=True, capture_output=True)
+    full = subprocess.run(args + ["-o", str(tmp_path / "full")], capture_output=True, text=True)
+    # full diagnostics: this plain run once exited 1 in a fresh-clone CI run on a loaded machine
+    assert full.returncode == 0, (full.returncode, full.stdout[-3000:], full.stderr[-3000:])
     proc = subprocess.Popen(args + ["-o", str(tmp_path / "killed")],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     history = tmp_path / "killed" / "history.csv"
