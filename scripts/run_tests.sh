@@ -5,6 +5,8 @@ set -uo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 py="$here/.venv/bin/python"
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 MPLBACKEND=Agg
+# serial runs as isolated MPI singletons (no orted daemon per process; see fem_app/__init__.py)
+export OMPI_MCA_ess_singleton_isolated=1
 cd "$here"
 echo "== serial tests"
 "$py" -m pytest -q "$@" tests
