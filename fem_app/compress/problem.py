@@ -40,11 +40,16 @@ from .materials import Material, cauchy_stress, lame, von_mises
 from .walls import container_planes, nitsche_plane_contact
 
 
-def _cell_volumes(msh) -> np.ndarray:
-    """Volumes of the owned cells (affine tetrahedra: |det(x1-x0, x2-x0, x3-x0)| / 6)."""
+def _owned_cell_vertices(msh) -> np.ndarray:
+    """(owned cells, 4, 3) reference coordinates of the tetrahedra's vertices."""
     nloc = msh.topology.index_map(3).size_local
     gdm = msh.geometry.dofmap.array.reshape(-1, len(msh.geometry.dofmap.links(0)))[:nloc, :4]
-    x = msh.geometry.x[gdm]
+    return msh.geometry.x[gdm]
+
+
+def _cell_volumes(msh) -> np.ndarray:
+    """Volumes of the owned cells (affine tetrahedra: |det(x1-x0, x2-x0, x3-x0)| / 6)."""
+    x = _owned_cell_vertices(msh)
     return np.abs(np.linalg.det(x[:, 1:] - x[:, :1])) / 6.0
 
 
@@ -53,11 +58,9 @@ WALL_REACH = 0.5  # plane terms are integrated on facets closer than 2 x WALL_RE
 
 def _max_edge(comm, msh) -> float:
     """Largest edge length of the (reference) mesh, over all ranks."""
-    nloc = msh.topology.index_map(3).size_local
-    gdm = msh.geometry.dofmap.array.reshape(-1, len(msh.geometry.dofmap.links(0)))[:nloc, :4]
-    x = msh.geometry.x[gdm]
+    x = _owned_cell_vertices(msh)
     edges = [np.linalg.norm(x[:, a] - x[:, b], axis=1) for a in range(4) for b in range(a + 1, 4)]
-    local = float(np.max(edges)) if nloc else 0.0
+    local = float(np.max(edges)) if len(x) else 0.0
     return comm.allreduce(local, op=MPI.MAX)
 
 

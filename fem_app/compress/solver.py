@@ -205,7 +205,7 @@ class NewtonSolver:
             for c in self.contributions:
                 c.add_residual(self.problem, bl.array)
         t1 = time.perf_counter()
-        for form in getattr(self.problem, "residual_forms", [self.problem.residual_form]):
+        for form in self.problem.residual_forms:
             assemble_vector(b, form)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         self.timings["contribution_assembly"] += t1 - t0
@@ -219,7 +219,7 @@ class NewtonSolver:
                 c.add_jacobian(self.problem, A)
             A.assemble(PETSc.Mat.AssemblyType.FLUSH)
         t1 = time.perf_counter()
-        for form in getattr(self.problem, "jacobian_forms", [self.problem.jacobian_form]):
+        for form in self.problem.jacobian_forms:
             assemble_matrix(A, form)  # adds into A (the plane forms' pattern is inside the bulk's)
         A.assemble()
         self.timings["contribution_assembly"] += t1 - t0
