@@ -159,3 +159,69 @@ def test_mesh_search_excludes_self_and_is_tag_symmetric():
     one_f = dmesh.meshtags(msh, 2, ft.indices, np.ones_like(ft.values))
     pc1 = ParticleContact(msh, one, one_f, V, 1e3, 0.3)
     assert pc1.search(u, up).points == 0
+
+
+def _uv_sphere(n_theta, n_phi):
+    """Unit UV sphere as (points, triangles of point ids), outward orientation."""
+    th = np.linspace(0, np.pi, n_theta + 1)[1:-1]
+    ph = np.linspace(0, 2 * np.pi, n_phi, endpoint=False)
+    pts = [[0, 0, 1.0]] + [[np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)] for t in th for p in ph]
+    pts.append([0, 0, -1.0])
+    tris = [[0, 1 + j, 1 + (j + 1) % n_phi] for j in range(n_phi)]
+    for i in range(len(th) - 1):
+        for j in range(n_phi):
+            a, b = 1 + i * n_phi + j, 1 + i * n_phi + (j + 1) % n_phi
+            tris += [[a, a + n_phi, b], [b, a + n_phi, b + n_phi]]
+    base, last = 1 + (len(th) - 1) * n_phi, len(pts) - 1
+    tris += [[base + j, last, base + (j + 1) % n_phi] for j in range(n_phi)]
+    return np.array(pts), np.array(tris)
+
+
+def _normals_and_areas(pts, tris):
+    tri = pts[tris]
+    cr = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area2 = np.linalg.norm(cr, axis=1)
+    n = cr / area2[:, None]
+    n[np.einsum("fi,fi->f", n, tri.mean(axis=1)) < 0] *= -1  # outward (centred at the origin)
+    return n, 0.5 * area2
+
+
+def test_corner_normals_are_continuous_and_approach_the_exact_sphere_normal():
+    """On a faceted sphere, sum_j lambda_j n_(f,j) is the same on both sides of every edge and its
+    angle to the exact normal y/|y| is far below the facet normal's and shrinks with refinement."""
+    from fem_app.compress.contact.surface import corner_normals
+
+    rng = np.random.default_rng(2)
+    errs = []
+    for n_theta, n_phi in ((8, 16), (16, 32)):
+        pts, tris = _uv_sphere(n_theta, n_phi)
+        tri_n, area = _normals_and_areas(pts, tris)
+        cn = corner_normals(tris, tri_n, area)
+        assert np.allclose(np.linalg.norm(cn, axis=2), 1.0)
+        # continuity: a vertex shared by two facets has one corner normal (smooth surface, no crease)
+        f, c = np.divmod(np.argsort(tris.ravel(), kind="stable"), 3)
+        v = tris[f, c]
+        same = v[1:] == v[:-1]
+        assert np.allclose(cn[f[1:], c[1:]][same], cn[f[:-1], c[:-1]][same], atol=1e-14)
+        lam = rng.dirichlet(np.ones(3), size=len(tris))
+        y = np.einsum("fj,fji->fi", lam, pts[tris])
+        ns = np.einsum("fj,fji->fi", lam, cn)
+        ns /= np.linalg.norm(ns, axis=1)[:, None]
+        exact = y / np.linalg.norm(y, axis=1)[:, None]
+        angle = np.arccos(np.clip(np.einsum("fi,fi->f", ns, exact), -1, 1))
+        angle_facet = np.arccos(np.clip(np.einsum("fi,fi->f", tri_n, exact), -1, 1))
+        assert angle.max() < 0.5 * angle_facet.max()
+        errs.append(angle.max())
+    assert errs[1] < 0.6 * errs[0]
+
+
+def test_corner_normals_keep_the_face_normals_of_a_cube():
+    """At the 90 degree edges of a cube no facet crosses the crease angle: every corner normal is its face's normal."""
+    from fem_app.compress.contact.surface import corner_normals
+
+    pts = np.array([[x, y, z] for x in (0.0, 1.0) for y in (0.0, 1.0) for z in (0.0, 1.0)]) - 0.5
+    quads = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
+    tris = np.array([t for a, b, c, d in quads for t in ([a, b, c], [a, c, d])])
+    tri_n, area = _normals_and_areas(pts, tris)
+    cn = corner_normals(tris, tri_n, area)
+    assert np.allclose(cn, tri_n[:, None, :], atol=1e-14)

@@ -10,6 +10,13 @@ Usage from a Newton solver (serial or MPI)::
     # Jacobian: A.zeroEntries() -> pc.add_jacobian(A, u, u_prev) -> A.assemble(FLUSH)
     #           -> dolfinx.fem.petsc.assemble_matrix(A, J_form[, bcs]) -> A.assemble()
 
+The contact normal of a point is the smoothed normal of its opposite facet at the
+projection, n = -sum_j lambda_j n_j / |.| with the corner normals n_j of
+:func:`~.surface.corner_normals`, and the gap is g = (y - x) . n. It turns continuously
+with the surface; the signed-distance direction of the search (search.py) turns by O(1)
+when a point slides past an edge or vertex of the opposite facet at a small gap, and
+the outer passes below then did not settle past jamming (their residual stagnated at
+1e-2 of the first; with smoothed normals it falls ~2x per pass, bench/README.md).
 The projection of every contact point (opposite facet, barycentrics, normal) is frozen
 between two calls of :meth:`search`; the residual and Jacobian are then exactly
 consistent (kernels.py), and Newton converges quadratically. Re-searching at the
@@ -46,7 +53,8 @@ from .exchange import SurfaceExchange
 from .kernels import SLIP, STICK, contact_kernel
 from .material_np import LAW_CODES
 from .search import find_projections
-from .surface import FACET_VERTS, cell_basis_at_quadrature, facet_quadrature, local_surface, triangle_normals
+from .surface import (FACET_VERTS, cell_basis_at_quadrature, corner_normals, facet_quadrature, local_surface,
+                      triangle_normals)
 
 
 PATTERN_SLACK = 2.0  # pattern size / current couplings above which the pattern restarts
@@ -90,10 +98,14 @@ class ParticleContact:
     :mod:`fem_app.compress.materials`). ``gamma0``: Nitsche parameter, gamma = gamma0 E/h.
     ``margin``: search radius in units of the cell diameter h of the contact point.
     ``cos_min``: direction filter of the narrow phase. Only theta = 0 is implemented.
+    ``smooth_normals``: the contact normal of a point is the interpolated corner normal of its
+    opposite facet (:func:`~.surface.corner_normals`) and the gap is measured along it; with
+    False, the signed-distance direction of the search (module docstring of search.py).
     """
 
     def __init__(self, mesh, cell_tags, facet_tags, V, youngs_modulus, poisson_ratio, friction=0.0, gamma0=50.0,
-                 theta=0, law="neo_hookean", quadrature_degree=4, margin=0.5, cos_min=0.7, shell_offset=None):
+                 theta=0, law="neo_hookean", quadrature_degree=4, margin=0.5, cos_min=0.7, shell_offset=None,
+                 smooth_normals=True):
         if theta != 0:
             raise ConfigError("particle contact: only nitsche_theta = 0 is implemented for particle pairs; set it to 0")
         if friction < 0:
@@ -107,6 +119,7 @@ class ParticleContact:
         self.mesh, self.V, self.comm = mesh, V, mesh.comm
         self.friction, self.gamma0, self.law = float(friction), float(gamma0), LAW_CODES[law]
         self.margin, self.cos_min = float(margin), float(cos_min)
+        self.smooth_normals = bool(smooth_normals)
         cmap = mesh.topology.index_map(3)
         ncell = cmap.size_local + cmap.num_ghosts
         tags = np.full(ncell, -1, dtype=np.int64)
@@ -177,7 +190,7 @@ class ParticleContact:
         r = np.arange(nf)
         fv = FACET_VERTS[W.lf]
         tri = xW[r[:, None], fv]
-        tri_n, _ = triangle_normals(xW, W.lf)
+        tri_n, tri_area = triangle_normals(xW, W.lf)
         h = W.diameter()
         nq = len(self.qw)
         phi = cell_basis_at_quadrature(W.lf, self.bary)  # (nf, nq, 4)
@@ -189,6 +202,13 @@ class ParticleContact:
         q = np.flatnonzero(f_opp >= 0)
         fi, qi, fj = q // nq, q % nq, f_opp[q]
         fnodes = W.cell_nodes[r[:, None], fv]
+        y = np.einsum("pj,pji->pi", lam[q], tri[fj])
+        if self.smooth_normals and len(q):
+            # n = -(sum_j lambda_j n_j)/|.| from the corner normals of the opposite facet, g = (y - x) . n
+            ns = -np.einsum("pj,pji->pi", lam[q], corner_normals(fnodes, tri_n, tri_area)[fj])
+            ns /= np.linalg.norm(ns, axis=1)[:, None]
+            n[q] = ns
+            g[q] = np.einsum("pi,pi->p", y - qx[q], ns)
         nodes = np.concatenate([W.cell_nodes[fi], fnodes[fj]], axis=1)
         start, end = self.owned_range
         owned = (nodes >= start) & (nodes < end)
@@ -198,7 +218,6 @@ class ParticleContact:
         old = self._pts
         N, area = W.reference_normal_and_area()
         self._W = dict(W=W, fv=fv, phi=phi, h=h, N=N, area=area, gphi=W.grad_phi())
-        y = np.einsum("pj,pji->pi", lam[q], tri[fj])
         self._pts = dict(fi=fi[keep], qi=qi[keep], fj=fj[keep], lam=lam[q][keep], n=n[q][keep],
                          nodes=nodes[keep], owned=owned[keep], y=y[keep],
                          own_facet=(W.owner[fi[keep]] == self.comm.rank))

@@ -21,7 +21,8 @@
 The contact normal of a point is n = s (y - x)/|y - x| (the signed-distance direction,
 continuous across edges), s = +1 when x is outside the opposite body ((x - y) . n_y > 0)
 and -1 when it penetrates; for |y - x| <= 1e-8 h it is -n_y. The gap is g = (y - x) . n,
-the signed distance (> 0 apart).
+the signed distance (> 0 apart). :class:`~.particle_contact.ParticleContact` keeps the
+projection but by default replaces this normal by the smoothed surface normal.
 """
 
 from __future__ import annotations

@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 
 import basix
+import numba
 import numpy as np
 
 GRAD_REF = np.array([[-1.0, -1.0, -1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
@@ -88,6 +89,52 @@ def triangle_normals(x4: np.ndarray, lf: np.ndarray):
     flip = np.einsum("fi,fi->f", n, opp - a) > 0
     n[flip] *= -1.0
     return n, 0.5 * area2
+
+
+CREASE_COS = 0.5  # facets whose normals differ by more than 60 degrees lie on different smooth pieces
+
+
+def corner_normals(fnodes: np.ndarray, tri_n: np.ndarray, area: np.ndarray, crease_cos: float = CREASE_COS) -> np.ndarray:
+    """(nf, 3, 3) unit normal at each corner of each facet: the area-weighted mean of the
+    normals of the facets around that vertex that are within the crease angle of the facet
+    (n_g . n_f >= ``crease_cos``).
+
+    Interpolated with the barycentrics, sum_j lambda_j n_(f,j) (normalised), this is a normal
+    field continuous across the edges of a smooth faceted surface (every facet around a
+    vertex sees the same set), turning with the surface curvature, as the smoothed nodal
+    normals of node-to-surface contact (Wriggers, Computational Contact Mechanics, 2006,
+    sec. 9.5); at a sharp edge (a block's 90 degree edge) each side keeps its face normal.
+    ``fnodes`` (nf, 3): node ids of the facet vertices; ``tri_n`` unit normals, ``area``.
+    """
+    nf = len(fnodes)
+    out = np.zeros((nf * 3, 3))
+    if nf == 0:
+        return out.reshape(nf, 3, 3)
+    verts = np.asarray(fnodes, dtype=np.int64).ravel()
+    order = np.argsort(verts, kind="stable")
+    starts = np.flatnonzero(np.r_[True, verts[order][1:] != verts[order][:-1], True])
+    _corner_normals(order, starts, np.ascontiguousarray(tri_n, dtype=float), np.ascontiguousarray(area, dtype=float),
+                    float(crease_cos), out)
+    return out.reshape(nf, 3, 3)
+
+
+@numba.njit(cache=True)
+def _corner_normals(order, starts, tri_n, area, crease_cos, out):
+    """Kernel of :func:`corner_normals`: incidence order[k] = 3 f + corner; starts delimit one vertex's incidences."""
+    for s in range(len(starts) - 1):
+        for a in range(starts[s], starts[s + 1]):
+            ia = order[a]
+            fa = ia // 3
+            sx, sy, sz = 0.0, 0.0, 0.0
+            for b in range(starts[s], starts[s + 1]):
+                fb = order[b] // 3
+                d = tri_n[fa, 0] * tri_n[fb, 0] + tri_n[fa, 1] * tri_n[fb, 1] + tri_n[fa, 2] * tri_n[fb, 2]
+                if d >= crease_cos:
+                    sx += area[fb] * tri_n[fb, 0]
+                    sy += area[fb] * tri_n[fb, 1]
+                    sz += area[fb] * tri_n[fb, 2]
+            ln = np.sqrt(sx * sx + sy * sy + sz * sz)
+            out[ia, 0], out[ia, 1], out[ia, 2] = sx / ln, sy / ln, sz / ln
 
 
 def facet_quadrature(degree: int):
