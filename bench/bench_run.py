@@ -71,7 +71,8 @@ def bench(count: int, args, comm) -> dict:
     t_mesh = time.perf_counter() - t0
     cfg = CompressConfig(final_volume_fraction=args.final_vf, friction=0.1, side_wall_friction=0.0,
                          regularisation=args.regularisation, steps=40, easy_iterations=8, grow_factor=2.0,
-                         linear_solver=args.linear_solver, fields_every=10**6, contact_pass_rtol=1e-2,
+                         linear_solver=args.linear_solver, factor_reuse=bool(args.factor_reuse),
+                         fields_every=10**6, contact_pass_rtol=1e-2,
                          snes_rtol=1e-8, petsc_options=_lu_options(args, comm))
     t0 = time.perf_counter()
     try:
@@ -86,6 +87,7 @@ def bench(count: int, args, comm) -> dict:
     its = sum(int(line.split(",")[12]) for line in hist[1:]) if hist else 0
     return dict(N=count, ranks=comm.size, cells=s["cells"], dofs=s["dofs"], status=s["status"], load=s["load"],
                 vf=(s["last"] or {}).get("volume_fraction", float("nan")), steps=s["steps"], newton=its,
+                factorisations=s.get("lu_factorisations"),
                 pack_s=t_pack, mesh_s=t_mesh, compress_s=t_comp, timings=s.get("timings_s", {}), peak_mb=rss)
 
 
@@ -98,6 +100,7 @@ def main():
     ap.add_argument("--regularisation", type=float, default=1e-2)
     ap.add_argument("--linear-solver", default="mumps", choices=("mumps", "gamg"))
     ap.add_argument("--serial-lu", default="petsc", choices=("petsc", "mumps"), help="LU package of serial runs")
+    ap.add_argument("--factor-reuse", type=int, default=1, choices=(0, 1), help="keep LU factorisations (1, default)")
     ap.add_argument("--max-steps", type=int, default=None)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--progress", action="store_true")
@@ -111,7 +114,8 @@ def main():
             split = ", ".join(f"{k} {v:.1f}" for k, v in t.items())
             per_it = r["compress_s"] / max(r["newton"], 1)
             print(f"N={r['N']} np={r['ranks']}: {r['cells']} tets, {r['dofs']} dofs; {r['status']} at load "
-                  f"{r['load']:.3f} (vf {r['vf']:.3f}); {r['steps']} steps, {r['newton']} Newton iterations; wall "
+                  f"{r['load']:.3f} (vf {r['vf']:.3f}); {r['steps']} steps, {r['newton']} Newton iterations, "
+                  f"{r['factorisations'] if r['factorisations'] is not None else r['newton']} LU factorisations; wall "
                   f"pack {r['pack_s']:.1f} s, mesh {r['mesh_s']:.1f} s, compress {r['compress_s']:.1f} s "
                   f"({per_it:.2f} s/iteration); split [s]: {split}; peak memory {r['peak_mb']:.0f} MB", flush=True)
 

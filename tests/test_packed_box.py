@@ -123,6 +123,22 @@ def test_wall_terms_on_near_facets_only_change_nothing(history, tmp_path, monkey
     assert every["plate_force"][:10] == pytest.approx(history["plate_force"][:10], rel=1e-9, abs=1e-12)
 
 
+def test_kept_factorisation_changes_nothing(history, tmp_path):
+    """factor_reuse (GMRES to 1e-10 on an earlier Jacobian's LU) gives the history of exact
+    Newton with far fewer factorisations than Newton iterations."""
+    import dataclasses
+
+    msh, ct, ft = simple_meshes.spheres(MPI.COMM_SELF, CENTRES, R, H)
+    cfg = dataclasses.replace(CFG, factor_reuse=True)
+    summary = run_compression(msh, ct, ft, BOX, cfg, tmp_path, progress=False)
+    assert summary["status"] == "completed"
+    kept = {k: np.array([r[k] for r in read_history(tmp_path / "history.csv")]) for k in HISTORY_COLUMNS}
+    assert np.array_equal(kept["load"], history["load"])
+    for k in ("plate_force", "bottom_force", "max_penetration", "contact_pairs"):
+        assert kept[k] == pytest.approx(history[k], rel=1e-6, abs=1e-9), k
+    assert summary["lu_factorisations"] < 0.5 * kept["newton_iterations"].sum()
+
+
 def test_near_wall_facet_set_is_small_and_follows_the_plate(monkeypatch):
     from fem_app.compress import problem as problem_module
 

@@ -51,6 +51,7 @@ class CompressConfig:
     easy_iterations: int = 5
     # nonlinear / linear solver
     linear_solver: Literal["gamg", "mumps"] = "gamg"
+    factor_reuse: bool = False  # mumps/LU: keep a factorisation over Newton iterations (GMRES on it)
     snes_rtol: float = 1.0e-9
     snes_atol: float = 1.0e-10
     snes_max_it: int = 25

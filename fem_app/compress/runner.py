@@ -125,6 +125,7 @@ def _run(
             "wall_time_s": problem.comm.allreduce(time.perf_counter() - wall0, op=MPI.MAX),
             "particle_contact": contact is not None,
             "timings_s": _timings(problem.comm, solver, contributions, out),
+            "lu_factorisations": solver.factorisations,  # with factor_reuse (else null)
         }
         out.write_summary(summary)
         out.say(f"{status}: {message}")

@@ -26,6 +26,9 @@ from petsc4py import PETSc
 from .. import _dolfinx
 
 _ids = itertools.count()
+REUSE_KSP_LIMIT = 25  # factor_reuse: factorise again after a linear solve needing more GMRES iterations
+REUSE_KSP_MAX_IT = 60  # factor_reuse: GMRES iterations per linear solve at most
+REUSE_MAX_AGE = 50  # factor_reuse: Jacobians per factorisation at most
 PASS_INNER_FACTOR = 0.1  # Newton of a contact pass after the first stops at this x contact_pass_rtol x R0
 
 
@@ -100,6 +103,13 @@ def default_petsc_options(cfg) -> dict[str, str]:
     }
     if cfg.linear_solver == "mumps":
         opts.update({"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"})
+        if getattr(cfg, "factor_reuse", False):
+            # right-preconditioned GMRES on an LU factorisation kept over Newton iterations
+            # (NewtonSolver._jacobian decides when to factorise again): the residual GMRES
+            # reduces is the true one; a linear solve that fails keeps its best iterate
+            opts.update({"ksp_type": "gmres", "ksp_pc_side": "right", "ksp_rtol": "1e-10", "ksp_atol": "1e-30",
+                         "ksp_max_it": str(REUSE_KSP_MAX_IT), "ksp_gmres_restart": str(REUSE_KSP_MAX_IT),
+                         "snes_max_linear_solve_fail": "1000000", "pc_type": "none"})
     else:
         symmetric = cfg.nitsche_theta == 1 and cfg.friction == 0 and cfg.wall_friction == 0
         opts.update(
@@ -144,9 +154,12 @@ class NewtonSolver:
         # wall time (s) by part: contribution terms (begin_step/research are timed by the
         # contributions themselves), DOLFINx assembly, and the whole SNES solve
         self.timings = {"contribution_assembly": 0.0, "bulk_assembly": 0.0, "snes": 0.0, "matrix_setup": 0.0}
+        self.factor_reuse = cfg.linear_solver == "mumps" and getattr(cfg, "factor_reuse", False)
+        self._kept_lu = None
         if not any(hasattr(c, "create_matrix") for c in self.contributions):
             self._build_matrix()  # else at the first begin_step (the couplings come from its search)
         self.snes.setFromOptions()
+        self._kept_lu = _KeptLU(self.snes, self.prefix, self.options) if self.factor_reuse else None
         self.snes.setConvergenceHistory(reset=True)
         self._fnorms: list[float] = []
         self._pass_atol: float | None = None
@@ -197,6 +210,8 @@ class NewtonSolver:
             )
         self.A.setNearNullSpace(self.nullspace)
         self.snes.setJacobian(self._jacobian, self.A)
+        if getattr(self, "_kept_lu", None) is not None:
+            self._kept_lu.invalidate()  # a new matrix gets a new factorisation
         self.timings["matrix_setup"] += time.perf_counter() - t0
 
     def _set_u(self, x):
@@ -232,6 +247,8 @@ class NewtonSolver:
         A.assemble()
         self.timings["contribution_assembly"] += t1 - t0
         self.timings["bulk_assembly"] += time.perf_counter() - t1
+        if self._kept_lu is not None:
+            self._kept_lu.update(A)
 
     def begin_step(self):
         if any([c.begin_step(self.problem) for c in self.contributions]) or self.A is None:
@@ -284,6 +301,11 @@ class NewtonSolver:
         worked = [h for h in hists if len(h) > 1]
         return ok, total, (worked[-1] if worked else hists[-1])
 
+    @property
+    def factorisations(self) -> int | None:
+        """LU factorisations done with ``factor_reuse`` (None without it)."""
+        return None if self._kept_lu is None else self._kept_lu.factorisations
+
     def residual_norm(self) -> float:
         """||R(u)|| at the current u."""
         self._residual(self.snes, self.problem.u.vector, self.b)
@@ -298,6 +320,8 @@ class NewtonSolver:
         """Destroy every PETSc object explicitly: petsc4py 3.18 defers destroying parallel
         objects left to the garbage collector, and ranks holding different garbage at
         PetscFinalize deadlock (a known PETSc 3.18 problem)."""
+        if self._kept_lu is not None:
+            self._kept_lu.destroy()
         for obj in (self.snes, self.A, self.b, self.x, self.nullspace):
             if obj is not None:
                 obj.destroy()
@@ -305,3 +329,66 @@ class NewtonSolver:
         opts = PETSc.Options()
         for k in self.options:
             opts.delValue(self.prefix + k)
+
+
+class _KeptLU:
+    """``factor_reuse``: GMRES (right-preconditioned) on the SNES Jacobian with, as its
+    preconditioner (a PETSc python PC), an LU factorisation of a copy of an earlier Jacobian.
+
+    Late in a compression one numeric factorisation costs ~50 triangular solves, and the
+    Jacobian changes little from one Newton iteration to the next (a few contact points
+    change state), so a kept factorisation preconditions GMRES to 1e-10 in a few
+    iterations: the Newton iterates are those of exact Newton up to that tolerance. The
+    copy is factorised again (:meth:`update`, called after every Jacobian assembly) when
+    the last linear solve needed more than ``REUSE_KSP_LIMIT`` GMRES iterations or
+    failed, after ``REUSE_MAX_AGE`` Jacobians, and for a new matrix (:meth:`invalidate`).
+    The LU package and ordering options (``pc_factor_*``) are those of the solver.
+    """
+
+    def __init__(self, snes, prefix: str, options: dict[str, str]):
+        self.snes = snes
+        self.outer = snes.getKSP()
+        self.lu = PETSc.KSP().create(self.outer.getComm())
+        self.lu.setOptionsPrefix(prefix + "kept_")
+        opts = PETSc.Options()
+        self._keys = [prefix + "kept_" + k for k in options if k.startswith("pc_factor_")]
+        for k in options:
+            if k.startswith("pc_factor_"):
+                opts[prefix + "kept_" + k] = options[k]
+        self.lu.setType("preonly")
+        self.lu.getPC().setType("lu")
+        self.lu.setFromOptions()
+        pc = self.outer.getPC()
+        pc.setType("python")
+        pc.setPythonContext(self)
+        self.P = None
+        self.age = None  # Jacobians since the last factorisation (None: none valid)
+        self.factorisations = 0
+
+    def invalidate(self):
+        self.age = None
+
+    def update(self, A):
+        """After the Jacobian A is assembled: factorise a copy of it, or keep the last factorisation."""
+        last_ok = self.outer.getConvergedReason() > 0 and self.outer.getIterationNumber() <= REUSE_KSP_LIMIT
+        if self.age is not None and self.age < REUSE_MAX_AGE and last_ok:
+            self.age += 1
+            return
+        if self.P is not None:
+            self.P.destroy()
+        self.P = A.duplicate(copy=True)
+        self.lu.setOperators(self.P)
+        self.lu.setUp()  # the numeric factorisation
+        self.age = 0
+        self.factorisations += 1
+
+    def apply(self, pc, x, y):  # PETSc python PC
+        self.lu.solve(x, y)
+
+    def destroy(self):
+        self.lu.destroy()
+        if self.P is not None:
+            self.P.destroy()
+        opts = PETSc.Options()
+        for k in self._keys:
+            opts.delValue(k)
