@@ -72,7 +72,7 @@ def bench(count: int, args, comm) -> dict:
     cfg = CompressConfig(final_volume_fraction=args.final_vf, friction=0.1, side_wall_friction=0.0,
                          regularisation=args.regularisation, steps=40, easy_iterations=8, grow_factor=2.0,
                          linear_solver=args.linear_solver, factor_reuse=bool(args.factor_reuse),
-                         fields_every=10**6, contact_pass_rtol=1e-2,
+                         fields_every=10**6, contact_pass_rtol=1e-2, contact_pass_iterations=1, contact_max_passes=12,
                          snes_rtol=1e-8, petsc_options=_lu_options(args, comm))
     t0 = time.perf_counter()
     try:

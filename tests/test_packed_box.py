@@ -139,6 +139,29 @@ def test_kept_factorisation_changes_nothing(history, tmp_path):
     assert summary["lu_factorisations"] < 0.5 * kept["newton_iterations"].sum()
 
 
+def test_one_iteration_per_contact_pass_changes_nothing(history, tmp_path):
+    """contact_pass_iterations = 1 (one Newton iteration per pass after the first, then a new
+    search) reaches the same states, to the contact-pass tolerance, in fewer iterations."""
+    import dataclasses
+
+    msh, ct, ft = simple_meshes.spheres(MPI.COMM_SELF, CENTRES, R, H)
+    cfg = dataclasses.replace(CFG, contact_pass_iterations=1, contact_max_passes=16)
+    summary = run_compression(msh, ct, ft, BOX, cfg, tmp_path, progress=False)
+    assert summary["status"] == "completed"
+    capped = {k: np.array([r[k] for r in read_history(tmp_path / "history.csv")]) for k in HISTORY_COLUMNS}
+    # the step sizes adapt to the iteration counts, so the load sequences part after a while
+    # (and the path of a sliding particle depends on the steps): the same states while the
+    # sequences agree, the same end state
+    n = min(len(capped["load"]), len(history["load"]))
+    same = int(np.argmax(capped["load"][:n] != history["load"][:n]))
+    assert same >= 10
+    scale = history["plate_force"].max()
+    for k in ("plate_force", "bottom_force", "contact_pairs"):
+        assert capped[k][:same] == pytest.approx(history[k][:same], rel=1e-3, abs=1e-4 * scale), k
+        assert capped[k][-1] == pytest.approx(history[k][-1], rel=1e-2), k
+    assert capped["newton_iterations"].sum() < history["newton_iterations"].sum()
+
+
 def test_near_wall_facet_set_is_small_and_follows_the_plate(monkeypatch):
     from fem_app.compress import problem as problem_module
 

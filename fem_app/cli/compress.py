@@ -40,6 +40,7 @@ HELP = {
     "contact_max_passes": "outer passes (search, solve) per load step for large sliding",
     "contact_search_tol": "contact projections are settled when they move less than this x the smallest cell",
     "contact_pass_rtol": "stop the outer passes once a pass starts below this x the step's first Newton residual",
+    "contact_pass_iterations": "Newton iterations of each pass after the first at most (0: no limit)",
     "regularisation": "alpha of the floating-body regularisation c = alpha E / L^2 on the step increment",
     "steps": "initial number of load steps (the step size then adapts)",
     "min_step": "stop when the step (fraction of the total plate motion) falls below this",

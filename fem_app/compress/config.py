@@ -41,6 +41,7 @@ class CompressConfig:
     contact_max_passes: int = 8  # outer search/solve passes per load step
     contact_search_tol: float = 1.0e-3  # projections settled when they move less than this x min cell size
     contact_pass_rtol: float = 1.0e-4  # stop passes once a pass starts below this x the step's first residual
+    contact_pass_iterations: int = 0  # Newton iterations per pass after the first at most (0: no limit)
     # floating-body regularisation c = alpha E / L^2 on the step increment
     regularisation: float = 1.0e-4
     # load stepping (fractions of the total plate motion)
@@ -93,6 +94,7 @@ class CompressConfig:
         require(self.contact_margin > 0, f"{s}.contact_margin", "must be > 0")
         require(self.contact_max_passes >= 1, f"{s}.contact_max_passes", "must be >= 1")
         require(self.contact_search_tol > 0, f"{s}.contact_search_tol", "must be > 0")
+        require(self.contact_pass_iterations >= 0, f"{s}.contact_pass_iterations", "must be >= 0 (0: no limit)")
         require(self.contact_pass_rtol >= 0, f"{s}.contact_pass_rtol", "must be >= 0 (0: only the search decides)")
         require(self.regularisation >= 0, f"{s}.regularisation", "must be >= 0")
         require(self.steps >= 1, f"{s}.steps", "must be >= 1")

@@ -56,7 +56,9 @@ class Contribution(Protocol):
     ``cfg.contact_pass_rtol`` times the first pass's initial residual R0. The first pass is
     solved to the SNES tolerances, the later ones only to ``PASS_INNER_FACTOR`` x
     contact_pass_rtol x R0 (their projections are re-searched anyway; 40 % fewer
-    iterations late in a compression).
+    iterations late in a compression) and, with ``cfg.contact_pass_iterations`` = k > 0,
+    for at most k Newton iterations (a capped pass that lowered the residual goes on to the
+    next search).
     """
 
     def begin_step(self, problem) -> bool: ...
@@ -276,8 +278,14 @@ class NewtonSolver:
         max_passes = getattr(self.problem.cfg, "contact_max_passes", 1) if refiners else 1
         pass_rtol = getattr(self.problem.cfg, "contact_pass_rtol", 0.0)
         self._pass_atol = None
+        cap = getattr(self.problem.cfg, "contact_pass_iterations", 0) if refiners else 0
+        max_it = self.snes.getTolerances()[3]
         while True:
+            if cap and self.passes == 1:
+                self.snes.setTolerances(max_it=min(cap, max_it))
             ok, its, hist = self._snes_solve()
+            if cap and self.passes >= 1 and not ok and its == cap and hist[-1] < hist[0]:
+                ok = True  # a capped pass that lowered the residual: search again from there
             self.passes += 1
             total += its
             hists.append(hist)
@@ -297,6 +305,7 @@ class NewtonSolver:
             if any(changed for _, changed in results):
                 self._build_matrix()
         self._pass_atol = None
+        self.snes.setTolerances(max_it=max_it)
         self.pass_histories = hists
         worked = [h for h in hists if len(h) > 1]
         return ok, total, (worked[-1] if worked else hists[-1])
