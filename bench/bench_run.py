@@ -7,7 +7,9 @@ fraction, default 0.55 as in the main demo), friction 0.1 (side walls frictionle
 iterations, the time split (contact search, contact assembly, bulk assembly, linear solve,
 matrix setup, output; max over ranks) and the peak memory (max RSS per rank, summed).
 ``--max-steps K`` stops each compression after K steps (status "paused"): the per-step
-figures are then measured, the totals are not. Serial or under mpirun::
+figures are then measured, the totals are not. ``--resume`` continues the runs in
+``--output`` from their checkpoints (a killed or paused run); the printed times then add up
+every session of the run (``bench_segments.json``; peak memory: the largest). Serial or under mpirun::
 
     .venv/bin/python bench/bench_run.py --counts 50
     mpirun -n 2 .venv/bin/python bench/bench_run.py --counts 50
@@ -55,6 +57,7 @@ def bench(count: int, args, comm) -> dict:
     out = Path(args.output) / f"np{comm.size}" / f"N{count}"
     if comm.rank == 0:
         out.mkdir(parents=True, exist_ok=True)
+    resume = args.resume and (out / "checkpoint.npz").exists()
     t0 = time.perf_counter()
     pcfg = PackConfig(count=count, box=box_for(count, args.initial_vf), seed=args.seed, export_vtu=False)
 
@@ -63,10 +66,12 @@ def bench(count: int, args, comm) -> dict:
         write_packing(packing, out / "packing.csv")
         return packing
 
-    packing = comm.bcast(on_root(comm, pack), root=0)
+    if not resume:
+        packing = comm.bcast(on_root(comm, pack), root=0)
     t_pack = time.perf_counter() - t0
     t0 = time.perf_counter()
-    mesh_packing(packing, out / "mesh.msh", MeshConfig(element_size=args.element_size), comm)
+    if not resume:
+        mesh_packing(packing, out / "mesh.msh", MeshConfig(element_size=args.element_size), comm)
     loaded = load_mesh(out / "mesh.xdmf", comm)
     t_mesh = time.perf_counter() - t0
     cfg = CompressConfig(final_volume_fraction=args.final_vf, friction=0.1, side_wall_friction=0.0,
@@ -77,7 +82,8 @@ def bench(count: int, args, comm) -> dict:
     t0 = time.perf_counter()
     try:
         s = run_compression(loaded.mesh, loaded.cell_tags, loaded.facet_tags, loaded.box, cfg, out,
-                            shell_offset=loaded.shell_offset, progress=args.progress, max_steps=args.max_steps)
+                            shell_offset=loaded.shell_offset, progress=args.progress, max_steps=args.max_steps,
+                            resume=resume)
     except StepTooSmall:
         s = json.loads((out / "summary.json").read_text()) if comm.rank == 0 else None
         s = comm.bcast(s, root=0)
@@ -85,10 +91,30 @@ def bench(count: int, args, comm) -> dict:
     rss = comm.allreduce(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, op=MPI.SUM)
     hist = (out / "history.csv").read_text().splitlines() if comm.rank == 0 else []
     its = sum(int(line.split(",")[12]) for line in hist[1:]) if hist else 0
+    segment = dict(compress_s=t_comp, timings=s.get("timings_s", {}), factorisations=s.get("lu_factorisations"),
+                   peak_mb=rss, pack_s=t_pack, mesh_s=t_mesh)
+    segments = _segments(out, segment, resume, comm)  # a resumed run adds up its sessions
+    total = lambda key: sum(g[key] or 0 for g in segments)  # noqa: E731
+    timings = {k: sum(g["timings"].get(k, 0.0) for g in segments) for k in segment["timings"]}
     return dict(N=count, ranks=comm.size, cells=s["cells"], dofs=s["dofs"], status=s["status"], load=s["load"],
                 vf=(s["last"] or {}).get("volume_fraction", float("nan")), steps=s["steps"], newton=its,
-                factorisations=s.get("lu_factorisations"),
-                pack_s=t_pack, mesh_s=t_mesh, compress_s=t_comp, timings=s.get("timings_s", {}), peak_mb=rss)
+                factorisations=total("factorisations") if segment["factorisations"] is not None else None,
+                pack_s=segments[0]["pack_s"], mesh_s=segments[0]["mesh_s"], compress_s=total("compress_s"),
+                timings=timings, peak_mb=max(g["peak_mb"] for g in segments), sessions=len(segments))
+
+
+def _segments(out: Path, segment: dict, resume: bool, comm) -> list[dict]:
+    """The compression segments of this run (one per call; ``--resume`` appends), kept in bench_segments.json."""
+    path = out / "bench_segments.json"
+    segments = []
+    if comm.rank == 0:
+        if resume and path.exists():
+            segments = json.loads(path.read_text())
+        segments.append(segment)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(segments, indent=1))
+        tmp.replace(path)
+    return comm.bcast(segments, root=0)
 
 
 def main():
@@ -102,6 +128,7 @@ def main():
     ap.add_argument("--serial-lu", default="petsc", choices=("petsc", "mumps"), help="LU package of serial runs")
     ap.add_argument("--factor-reuse", type=int, default=1, choices=(0, 1), help="keep LU factorisations (1, default)")
     ap.add_argument("--max-steps", type=int, default=None)
+    ap.add_argument("--resume", action="store_true", help="continue runs from their checkpoints in --output")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--progress", action="store_true")
     ap.add_argument("--output", default="/tmp/fem_app_bench_run")
@@ -117,7 +144,8 @@ def main():
                   f"{r['load']:.3f} (vf {r['vf']:.3f}); {r['steps']} steps, {r['newton']} Newton iterations, "
                   f"{r['factorisations'] if r['factorisations'] is not None else r['newton']} LU factorisations; wall "
                   f"pack {r['pack_s']:.1f} s, mesh {r['mesh_s']:.1f} s, compress {r['compress_s']:.1f} s "
-                  f"({per_it:.2f} s/iteration); split [s]: {split}; peak memory {r['peak_mb']:.0f} MB", flush=True)
+                  f"({per_it:.2f} s/iteration; {r['sessions']} session(s)); split [s]: {split}; peak memory "
+                  f"{r['peak_mb']:.0f} MB", flush=True)
 
 
 if __name__ == "__main__":
