@@ -124,7 +124,7 @@ def main():
     ap.add_argument("--final-vf", type=float, default=0.70)
     ap.add_argument("--element-size", type=float, default=0.5)
     ap.add_argument("--regularisation", type=float, default=1e-2)
-    ap.add_argument("--linear-solver", default="mumps", choices=("mumps", "gamg"))
+    ap.add_argument("--linear-solver", default="particles", choices=("particles", "mumps", "gamg"))
     ap.add_argument("--serial-lu", default="petsc", choices=("petsc", "mumps"), help="LU package of serial runs")
     ap.add_argument("--factor-reuse", type=int, default=1, choices=(0, 1), help="keep LU factorisations (1, default)")
     ap.add_argument("--max-steps", type=int, default=None)

@@ -139,6 +139,43 @@ def test_kept_factorisation_changes_nothing(history, tmp_path):
     assert summary["lu_factorisations"] < 0.5 * kept["newton_iterations"].sum()
 
 
+def test_particle_preconditioner_changes_nothing(history, tmp_path):
+    """linear_solver = "particles" (GMRES to 1e-10 with the two-level per-particle
+    preconditioner, particle_pc.py) gives the history of the direct LU."""
+    import dataclasses
+
+    msh, ct, ft = simple_meshes.spheres(MPI.COMM_SELF, CENTRES, R, H)
+    summary = run_compression(msh, ct, ft, BOX, dataclasses.replace(CFG, linear_solver="particles"), tmp_path,
+                              progress=False)
+    assert summary["status"] == "completed"
+    iterative = {k: np.array([r[k] for r in read_history(tmp_path / "history.csv")]) for k in HISTORY_COLUMNS}
+    assert np.array_equal(iterative["load"], history["load"])
+    for k in ("plate_force", "bottom_force", "max_penetration", "contact_pairs"):
+        assert iterative[k] == pytest.approx(history[k], rel=1e-6, abs=1e-9), k
+
+
+@pytest.mark.mpi(min_size=2)
+def test_parallel_particle_preconditioner_equals_serial(tmp_path):
+    """The per-particle preconditioner under MPI (particles split between ranks, coarse
+    problem by MUMPS) gives the serial history."""
+    import dataclasses
+
+    world = MPI.COMM_WORLD
+    base = world.bcast(str(tmp_path), root=0)
+    cfg = dataclasses.replace(CFG, linear_solver="particles")
+    for comm, name in ((world, "np"), (MPI.COMM_SELF, "serial")):
+        if comm is world or world.rank == 0:
+            msh, ct, ft = simple_meshes.spheres(comm, CENTRES, R, H)
+            run_compression(msh, ct, ft, BOX, cfg, f"{base}/{name}", progress=False)
+    world.barrier()
+    par = read_history(f"{base}/np/history.csv")
+    ser = read_history(f"{base}/serial/history.csv")
+    assert len(par) == len(ser)
+    for a, b in zip(ser, par):
+        for k in ("plate_force", "bottom_force", "volume_fraction", "max_penetration"):
+            assert b[k] == pytest.approx(a[k], rel=1e-5, abs=1e-9 * max(1.0, abs(ser[-1]["plate_force"]))), k
+
+
 def test_one_iteration_per_contact_pass_changes_nothing(history, tmp_path):
     """contact_pass_iterations = 1 (one Newton iteration per pass after the first, then a new
     search) reaches the same states, to the contact-pass tolerance, in fewer iterations."""

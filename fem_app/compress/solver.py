@@ -103,7 +103,12 @@ def default_petsc_options(cfg) -> dict[str, str]:
         "snes_max_it": str(cfg.snes_max_it),
         "snes_divergence_tolerance": "-1",
     }
-    if cfg.linear_solver == "mumps":
+    if cfg.linear_solver == "particles":
+        # GMRES with the two-level per-particle preconditioner (particle_pc.py, set in NewtonSolver)
+        opts.update({"ksp_type": "gmres", "ksp_pc_side": "right", "ksp_rtol": "1e-10", "ksp_atol": "1e-30",
+                     "ksp_max_it": "300", "ksp_gmres_restart": "100", "snes_max_linear_solve_fail": "1000000",
+                     "pc_type": "none"})
+    elif cfg.linear_solver == "mumps":
         opts.update({"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"})
         if getattr(cfg, "factor_reuse", False):
             # right-preconditioned GMRES on an LU factorisation kept over Newton iterations
@@ -162,6 +167,14 @@ class NewtonSolver:
             self._build_matrix()  # else at the first begin_step (the couplings come from its search)
         self.snes.setFromOptions()
         self._kept_lu = _KeptLU(self.snes, self.prefix, self.options) if self.factor_reuse else None
+        self._particle_pc = None
+        if cfg.linear_solver == "particles":
+            from .particle_pc import ParticlePreconditioner
+
+            self._particle_pc = ParticlePreconditioner(problem)
+            pc = self.snes.getKSP().getPC()
+            pc.setType("python")
+            pc.setPythonContext(self._particle_pc)
         self.snes.setConvergenceHistory(reset=True)
         self._fnorms: list[float] = []
         self._pass_atol: float | None = None
@@ -331,6 +344,8 @@ class NewtonSolver:
         PetscFinalize deadlock (a known PETSc 3.18 problem)."""
         if self._kept_lu is not None:
             self._kept_lu.destroy()
+        if self._particle_pc is not None:
+            self._particle_pc.destroy()
         for obj in (self.snes, self.A, self.b, self.x, self.nullspace):
             if obj is not None:
                 obj.destroy()
