@@ -6,6 +6,9 @@ fraction, default 0.55 as in the main demo), friction 0.1 (side walls frictionle
 ``--final-vf`` (default 0.70). Prints per run: wall time, load reached, steps, Newton
 iterations, the time split (contact search, contact assembly, bulk assembly, linear solve,
 matrix setup, output; max over ranks) and the peak memory (max RSS per rank, summed).
+Solver: the demo's settings, with ``--linear-solver particles`` (default: GMRES with the
+per-particle two-level preconditioner) or ``mumps`` (LU; serial runs use PETSc's own LU
+with AMD ordering, ``--factor-reuse 1`` keeps factorisations).
 ``--max-steps K`` stops each compression after K steps (status "paused"): the per-step
 figures are then measured, the totals are not. ``--resume`` continues the runs in
 ``--output`` from their checkpoints (a killed or paused run); the printed times then add up
