@@ -6,30 +6,32 @@ couplings between particles in touch. A direct LU of the whole matrix fills in a
 contact network (5-10 s for 200 particles, 65k dofs, before jamming); this preconditioner
 never factorises more than one particle and a small coarse problem:
 
-* smoother B: block Jacobi over the particles (PETSc ASM, one subdomain per particle, no
-  overlap, each block factorised by LU), B = sum_k R_k^T A_kk^-1 R_k;
+* smoother B: block Jacobi over the particles, B = sum_k R_k^T A_kk^-1 R_k: the matrix D
+  of A's entries that couple two dofs of the same particle (on this rank) is block
+  diagonal, so one sparse LU of D factorises every block at once (one triangular solve
+  per application; PETSc ASM with a subdomain per particle did the same in 200 small
+  solves, 3x slower). D has the pattern of the bulk form within particles, which never
+  changes: only its values are refreshed and refactorised;
 * coarse space: the six rigid-body modes of every particle about its centroid (current
   positions), the columns of Z (n x 6 N); coarse operator A_c = Z^T A Z (Galerkin, PtAP),
   factorised by LU.
 
-One application is the symmetric two-level cycle (Toselli & Widlund, Domain Decomposition
-Methods, 2005, sec. 2.5.2, "hybrid" Schwarz; Mandel, 1993, balancing): y = B x,
-y += Z A_c^-1 Z^T (x - A y), y += B (x - A y). The coarse step carries the force
-network (rigid motions of particles pushing each other), the blocks the deformation of
-each particle. Used as the right preconditioner of GMRES (the Jacobian is not symmetric:
+One application is the coarse correction followed by one block-Jacobi step (a multiplicative
+two-level Schwarz method, Toselli & Widlund, Domain Decomposition Methods, 2005, sec. 2.5.2):
+y = Z A_c^-1 Z^T x, y += B (x - A y). The coarse step carries the force network (rigid
+motions of particles pushing each other), the blocks the deformation of each particle. The
+symmetric cycle (B before and after the coarse step) needed about as many GMRES iterations
+(17 vs 19 on a 200-particle Jacobian) at 1.7x the cost per iteration. Used as the right preconditioner of GMRES (the Jacobian is not symmetric:
 theta = 0 Nitsche, friction). Under MPI a particle split between ranks gives one block per
-rank (its locally owned dofs); the coarse columns of particle k live on rank k * size / N.
+rank (its locally owned dofs; D is local to the rank); the coarse columns of particle k live
+on rank k * size / N.
 """
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
-
-_ids = itertools.count()
 
 
 def node_particles(problem) -> np.ndarray:
@@ -61,8 +63,11 @@ class ParticlePreconditioner:
         self.start = imap.local_range[0]
         self.node_particle = node_particles(problem)[: self.n_owned]
         self.n_particles = len(problem.particle_ids)
-        self.prefix = f"particle_pc{next(_ids)}_"
-        self.asm = None
+        self.blocks = None  # KSP (preonly LU) on D
+        self.D = None
+        self._mask = None  # A's CSR entries that go into D
+        self._mask_rows = None
+        self._local = None
         self.coarse = None
         self.Z = None
         self.Ac = None
@@ -70,17 +75,39 @@ class ParticlePreconditioner:
         self.work = None
 
     # -- pieces -------------------------------------------------------------------
-    def _subdomains(self) -> list:
-        """One IS (global block-scalar indices) per particle with owned nodes on this rank."""
-        order = np.argsort(self.node_particle, kind="stable")
-        ks, first = np.unique(self.node_particle[order], return_index=True)
-        bounds = np.r_[first, len(order)]
-        out = []
-        for j in range(len(ks)):
-            nodes = np.sort(order[bounds[j] : bounds[j + 1]]) + self.start
-            idx = (3 * nodes[:, None] + np.arange(3)).ravel().astype(PETSc.IntType)
-            out.append(PETSc.IS().createGeneral(idx, comm=PETSc.COMM_SELF))
-        return out
+    def _block_diagonal(self, A) -> None:
+        """Refresh D (the same-particle, same-rank entries of A) and its LU factorisation."""
+        ai, aj, av = A.getValuesCSR()
+        n = len(ai) - 1
+        if self._mask is None:
+            row_p = np.repeat(np.repeat(self.node_particle, 3), np.diff(ai))
+            local = (aj >= 3 * self.start) & (aj < 3 * self.start + n)
+            col_p = np.full(len(aj), -1, dtype=np.int64)
+            col_p[local] = self.node_particle[(aj[local] - 3 * self.start) // 3]
+            self._mask = local & (col_p == row_p)
+            self._mask_rows = ai.copy()
+            self._d_rows = np.concatenate([[0], np.cumsum(self._mask)])[ai].astype(PETSc.IntType)
+            self._d_cols = (aj[self._mask] - 3 * self.start).astype(PETSc.IntType)
+            self.D = PETSc.Mat().createAIJ((n, n), csr=self._csr_of_mask(ai, aj, av), comm=PETSc.COMM_SELF)
+            self.blocks = PETSc.KSP().create(PETSc.COMM_SELF)
+            self.blocks.setType("preonly")
+            self.blocks.getPC().setType("lu")
+            self.blocks.getPC().setFactorSolverType("petsc")
+            self.blocks.getPC().setFactorOrdering("amd")
+        elif len(ai) != len(self._mask_rows) or not np.array_equal(ai, self._mask_rows):
+            self._mask = None  # A has a new pattern (more contact couplings): rebuild the mask
+            self.D.destroy()
+            self.blocks.destroy()
+            return self._block_diagonal(A)
+        else:
+            self.D.setValuesCSR(*self._csr_of_mask(ai, aj, av))
+            self.D.assemble()
+        self.blocks.setOperators(self.D)
+        self.blocks.setUp()
+
+    def _csr_of_mask(self, ai, aj, av):
+        """D's CSR arrays from A's (its row pointer and columns are those of the first call)."""
+        return self._d_rows, self._d_cols, av[self._mask]
 
     def _rigid_modes(self) -> PETSc.Mat:
         """Z (n x 6 N): rigid-body modes of each particle about its current centroid."""
@@ -114,27 +141,13 @@ class ParticlePreconditioner:
     # -- PETSc python PC interface -------------------------------------------------
     def setUp(self, pc):
         A, _ = pc.getOperators()
-        if self.asm is None:
-            self.asm = PETSc.PC().create(self.comm)
-            self.asm.setOptionsPrefix(self.prefix)
-            opts = PETSc.Options()
-            opts[self.prefix + "sub_ksp_type"] = "preonly"
-            opts[self.prefix + "sub_pc_type"] = "lu"
-            self.asm.setType("asm")
-            self.asm.setASMType(PETSc.PC.ASMType.BASIC)
-            self.asm.setASMOverlap(0)
-            subs = self._subdomains()
-            self.asm.setASMLocalSubdomains(len(subs), subs)
-            self.asm.setFromOptions()
-            for sub in subs:
-                sub.destroy()
+        if self.coarse is None:
             self.coarse = PETSc.KSP().create(self.comm)
             self.coarse.setType("preonly")
             self.coarse.getPC().setType("lu")
             if self.comm.size > 1:
                 self.coarse.getPC().setFactorSolverType("mumps")
-        self.asm.setOperators(A)
-        self.asm.setUp()
+        self._block_diagonal(A)
         for old in (self.Ac, self.Z):
             if old is not None:
                 old.destroy()
@@ -145,25 +158,30 @@ class ParticlePreconditioner:
         self.coarse.setUp()
         if self.work is None:
             self.work = [A.createVecLeft() for _ in range(2)] + [self.Z.createVecRight() for _ in range(2)]
+            n = A.getLocalSize()[0]
+            self._local = [PETSc.Vec().createSeq(n, comm=PETSc.COMM_SELF) for _ in range(2)]
 
     def apply(self, pc, x, y):
         r, t, rc, ec = self.work
-        self.asm.apply(x, y)  # y = B x
+        self.Z.multTranspose(x, rc)
+        self.coarse.solve(rc, ec)
+        self.Z.mult(ec, y)  # y = Z A_c^-1 Z^T x
         self.A.mult(y, r)
         r.aypx(-1.0, x)  # r = x - A y
-        self.Z.multTranspose(r, rc)
-        self.coarse.solve(rc, ec)
-        self.Z.multAdd(ec, y, y)  # y += Z A_c^-1 Z^T r
-        self.A.mult(y, r)
-        r.aypx(-1.0, x)
-        self.asm.apply(r, t)
-        y.axpy(1.0, t)
+        self._apply_blocks(r, t)
+        y.axpy(1.0, t)  # y += B r
+
+    def _apply_blocks(self, x, y):
+        """y = D^-1 x on this rank's dofs."""
+        xs, ys = self._local
+        xs.placeArray(x.getArray(readonly=True))
+        ys.placeArray(y.getArray())
+        self.blocks.solve(xs, ys)
+        xs.resetArray()
+        ys.resetArray()
 
     def destroy(self, pc=None):
-        for obj in [self.asm, self.coarse, self.Z, self.Ac] + list(self.work or []):
+        for obj in [self.blocks, self.D, self.coarse, self.Z, self.Ac] + list(self.work or []) + list(self._local or []):
             if obj is not None:
                 obj.destroy()
-        self.asm = self.coarse = self.Z = self.Ac = self.work = None
-        opts = PETSc.Options()
-        for k in ("sub_ksp_type", "sub_pc_type"):
-            opts.delValue(self.prefix + k)
+        self.blocks = self.D = self.coarse = self.Z = self.Ac = self.work = self._local = None
