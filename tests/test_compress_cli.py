@@ -46,6 +46,8 @@ BAD = [
     (["--plate-travel", "0.2"], "inverting elements"),
     (["--final-volume-fraction", "0.01"], "below the initial volume fraction"),
     ([], "no plate motion"),
+    (["--plate-travel", "0.01", "--factor-reuse"], "compress.factor_reuse"),
+    (["--plate-travel", "0.01", "--contact-pass-iterations", "-1"], "compress.contact_pass_iterations"),
 ]
 
 

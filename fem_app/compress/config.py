@@ -100,6 +100,8 @@ class CompressConfig:
         require(self.steps >= 1, f"{s}.steps", "must be >= 1")
         require(0 < self.min_step <= self.max_step <= 1, f"{s}.min_step", "need 0 < min_step <= max_step <= 1")
         require(self.grow_factor >= 1, f"{s}.grow_factor", "must be >= 1")
+        require(not self.factor_reuse or self.linear_solver == "mumps", f"{s}.factor_reuse",
+                "keeps LU factorisations: set linear_solver = \"mumps\" or factor_reuse = false")
         require(self.snes_max_it >= 1, f"{s}.snes_max_it", "must be >= 1")
         require(self.snes_stagnation >= 0, f"{s}.snes_stagnation", "must be >= 0 (0 disables the test)")
         require(self.snes_rtol > 0 and self.snes_atol > 0, f"{s}.snes_rtol", "tolerances must be > 0")
