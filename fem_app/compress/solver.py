@@ -5,7 +5,9 @@ on contact problems, see the shared notes) drives DOLFINx assembly of the residu
 exact Jacobian of :class:`~fem_app.compress.problem.CompressionProblem`. The default
 linear solver is a Krylov method with GAMG and the six rigid-body modes as near-null
 space (CG for the symmetric frictionless theta = 1 variant, GMRES otherwise); MUMPS LU
-is the option ``linear_solver = "mumps"``. Any PETSc option can be passed through
+is the option ``linear_solver = "mumps"`` (with ``factor_reuse``: GMRES on a kept LU,
+:class:`_KeptLU`), and ``linear_solver = "particles"`` is GMRES with the per-particle
+two-level preconditioner of :mod:`.particle_pc` (beds of many particles). Any PETSc option can be passed through
 (``petsc_options``), overriding these defaults.
 
 Extra contributions (particle-particle contact, issue 5) plug in through the
@@ -112,7 +114,7 @@ def default_petsc_options(cfg) -> dict[str, str]:
         opts.update({"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"})
         if getattr(cfg, "factor_reuse", False):
             # right-preconditioned GMRES on an LU factorisation kept over Newton iterations
-            # (NewtonSolver._jacobian decides when to factorise again): the residual GMRES
+            # (_KeptLU.update decides when to factorise again): the residual GMRES
             # reduces is the true one; a linear solve that fails keeps its best iterate
             opts.update({"ksp_type": "gmres", "ksp_pc_side": "right", "ksp_rtol": "1e-10", "ksp_atol": "1e-30",
                          "ksp_max_it": str(REUSE_KSP_MAX_IT), "ksp_gmres_restart": str(REUSE_KSP_MAX_IT),
