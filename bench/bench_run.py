@@ -144,8 +144,8 @@ def main():
             split = ", ".join(f"{k} {v:.1f}" for k, v in t.items())
             per_it = r["compress_s"] / max(r["newton"], 1)
             print(f"N={r['N']} np={r['ranks']}: {r['cells']} tets, {r['dofs']} dofs; {r['status']} at load "
-                  f"{r['load']:.3f} (vf {r['vf']:.3f}); {r['steps']} steps, {r['newton']} Newton iterations, "
-                  f"{r['factorisations'] if r['factorisations'] is not None else r['newton']} LU factorisations; wall "
+                  f"{r['load']:.3f} (vf {r['vf']:.3f}); {r['steps']} steps, {r['newton']} Newton iterations"
+                  + (f", {r['factorisations']} LU factorisations" if r["factorisations"] is not None else "") + "; wall "
                   f"pack {r['pack_s']:.1f} s, mesh {r['mesh_s']:.1f} s, compress {r['compress_s']:.1f} s "
                   f"({per_it:.2f} s/iteration; {r['sessions']} session(s)); split [s]: {split}; peak memory "
                   f"{r['peak_mb']:.0f} MB", flush=True)
