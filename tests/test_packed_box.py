@@ -154,6 +154,15 @@ def test_particle_preconditioner_changes_nothing(history, tmp_path):
         assert iterative[k] == pytest.approx(history[k], rel=1e-6, abs=1e-9), k
 
 
+def test_auto_solver_is_the_particle_preconditioner_for_beds(tmp_path):
+    import dataclasses
+
+    msh, ct, ft = simple_meshes.spheres(MPI.COMM_SELF, CENTRES, R, H)
+    summary = run_compression(msh, ct, ft, BOX, dataclasses.replace(CFG, linear_solver="auto"), tmp_path,
+                              progress=False, max_steps=2)
+    assert summary["config"]["linear_solver"] == "particles" and summary["status"] == "paused"
+
+
 @pytest.mark.mpi(min_size=2)
 def test_parallel_particle_preconditioner_equals_serial(tmp_path):
     """The per-particle preconditioner under MPI (particles split between ranks, coarse

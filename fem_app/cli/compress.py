@@ -47,7 +47,7 @@ HELP = {
     "max_step": "largest load step (fraction of the total plate motion)",
     "grow_factor": "step growth after an easy step",
     "easy_iterations": "a step needing at most this many Newton iterations is easy",
-    "linear_solver": "gamg (Krylov + AMG with rigid-body modes), mumps (direct LU) or particles (GMRES, per-particle two-level preconditioner)",
+    "linear_solver": "auto (particles with particle contact, else gamg), gamg (Krylov + AMG with rigid-body modes), mumps (direct LU) or particles (GMRES, per-particle two-level preconditioner)",
     "factor_reuse": "with mumps: keep an LU factorisation over Newton iterations as GMRES preconditioner",
     "snes_rtol": "Newton relative residual tolerance",
     "snes_atol": "Newton absolute residual tolerance, in units of E L^2",

@@ -51,7 +51,7 @@ class CompressConfig:
     grow_factor: float = 1.5
     easy_iterations: int = 5
     # nonlinear / linear solver
-    linear_solver: Literal["gamg", "mumps", "particles"] = "gamg"
+    linear_solver: Literal["auto", "gamg", "mumps", "particles"] = "auto"  # auto: particles for beds, else gamg
     factor_reuse: bool = False  # mumps/LU: keep a factorisation over Newton iterations (GMRES on it)
     snes_rtol: float = 1.0e-9
     snes_atol: float = 1.0e-10

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 from dolfinx import fem
@@ -52,6 +53,8 @@ def _run(
     if resume:
         state, rows = checkpoint.load(outdir, problem)  # before any output is touched
     contact, contributions = _particle_contact(problem, cfg, tuple(contributions))
+    if cfg.linear_solver == "auto":  # beds get the per-particle preconditioner, single bodies GAMG
+        cfg = problem.cfg = dataclasses.replace(cfg, linear_solver="particles" if contact is not None else "gamg")
     solver = NewtonSolver(problem, contributions)
     out = RunOutputs(outdir, problem, resume=resume, progress=progress, resume_load=state.t if resume else None)
     if resume:
