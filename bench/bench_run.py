@@ -97,7 +97,7 @@ def bench(count: int, args, comm) -> dict:
     its = sum(int(line.split(",")[12]) for line in hist[1:]) if hist else 0
     segment = dict(compress_s=t_comp, timings=s.get("timings_s", {}), factorisations=s.get("lu_factorisations"),
                    peak_mb=rss, pack_s=t_pack, mesh_s=t_mesh, load=s["load"])
-    segments = _segments(out, segment, previous, comm)  # a resumed run adds up its sessions
+    segments = _segments(out, segment, resume, previous, comm)  # a resumed run adds up its sessions
     total = lambda key: sum(g[key] or 0 for g in segments)  # noqa: E731
     timings = {k: sum(g["timings"].get(k, 0.0) for g in segments) for k in segment["timings"]}
     return dict(N=count, ranks=comm.size, cells=s["cells"], dofs=s["dofs"], status=s["status"], load=s["load"],
@@ -113,14 +113,14 @@ def _read_summary(out: Path, comm) -> dict | None:
     return comm.bcast(s, root=0)
 
 
-def _segments(out: Path, segment: dict, previous: dict | None, comm) -> list[dict]:
+def _segments(out: Path, segment: dict, resume: bool, previous: dict | None, comm) -> list[dict]:
     """The compression segments of this run (one per call; ``--resume`` appends), kept in
     bench_segments.json. A resumed call whose predecessor was interrupted (killed by the end of
     a session: its summary.json was written, its segment not) first adds that one from its summary."""
     path = out / "bench_segments.json"
     segments = []
     if comm.rank == 0:
-        if previous is not None and path.exists():
+        if resume and path.exists():
             segments = json.loads(path.read_text())
         if previous is not None and previous.get("load", 0.0) > max((g.get("load", 0.0) for g in segments), default=0.0):
             segments.append(dict(compress_s=previous.get("wall_time_s", 0.0), timings=previous.get("timings_s", {}),
