@@ -50,7 +50,7 @@ def box_for(count: int, vf: float) -> tuple[float, float, float]:
 
 
 def _lu_options(args, comm) -> tuple[str, ...]:
-    """Serial runs: PETSc's own LU with nested dissection (2.4x faster than MUMPS at 11k dofs)."""
+    """Serial LU runs: PETSc's own LU with AMD ordering (the fastest measured, bench/README.md)."""
     if args.linear_solver == "mumps" and comm.size == 1 and args.serial_lu == "petsc":
         return ("pc_factor_mat_solver_type petsc", "pc_factor_mat_ordering_type amd")
     return ()

@@ -36,18 +36,13 @@ from petsc4py import PETSc
 
 def node_particles(problem) -> np.ndarray:
     """Particle index (0..N-1, into ``problem.particle_ids``) of every local node of the vector space (owned + ghost)."""
-    V, msh = problem.V, problem.mesh
-    imap = msh.topology.index_map(3)
-    nall = imap.size_local + imap.num_ghosts
-    tags = np.full(nall, -1, dtype=np.int64)
-    tags[problem.cell_tags.indices] = problem.cell_tags.values
-    if problem.shell_offset is not None:
-        tags = np.where(tags > problem.shell_offset, tags - problem.shell_offset, tags)
+    V = problem.V
     vmap = V.dofmap.index_map
     nodes = np.full(vmap.size_local + vmap.num_ghosts, -1, dtype=np.int64)
-    cells = V.dofmap.list.array.reshape(nall, -1)
-    known = tags >= 0
-    nodes[cells[known].ravel()] = np.repeat(np.searchsorted(problem.particle_ids, tags[known]), cells.shape[1])
+    pid = problem.cell_particle
+    cells = V.dofmap.list.array.reshape(len(pid), -1)
+    known = pid >= 0
+    nodes[cells[known].ravel()] = np.repeat(np.searchsorted(problem.particle_ids, pid[known]), cells.shape[1])
     return nodes
 
 
@@ -62,11 +57,12 @@ class ParticlePreconditioner:
         self.n_owned = imap.size_local
         self.start = imap.local_range[0]
         self.node_particle = node_particles(problem)[: self.n_owned]
+        self.X = V.tabulate_dof_coordinates()[: self.n_owned]  # reference positions of the owned nodes
         self.n_particles = len(problem.particle_ids)
         self.blocks = None  # KSP (preonly LU) on D
         self.D = None
         self._mask = None  # A's CSR entries that go into D
-        self._mask_rows = None
+        self._mask_rows = None  # A's CSR row pointer the mask was made for
         self._local = None
         self.coarse = None
         self.Z = None
@@ -79,6 +75,11 @@ class ParticlePreconditioner:
         """Refresh D (the same-particle, same-rank entries of A) and its LU factorisation."""
         ai, aj, av = A.getValuesCSR()
         n = len(ai) - 1
+        if self._mask is not None and not np.array_equal(ai, self._mask_rows):
+            # A has a new pattern (more contact couplings): make the mask again
+            self._mask = None
+            self.D.destroy()
+            self.blocks.destroy()
         if self._mask is None:
             row_p = np.repeat(np.repeat(self.node_particle, 3), np.diff(ai))
             local = (aj >= 3 * self.start) & (aj < 3 * self.start + n)
@@ -88,32 +89,27 @@ class ParticlePreconditioner:
             self._mask_rows = ai.copy()
             self._d_rows = np.concatenate([[0], np.cumsum(self._mask)])[ai].astype(PETSc.IntType)
             self._d_cols = (aj[self._mask] - 3 * self.start).astype(PETSc.IntType)
-            self.D = PETSc.Mat().createAIJ((n, n), csr=self._csr_of_mask(ai, aj, av), comm=PETSc.COMM_SELF)
+            self.D = PETSc.Mat().createAIJ((n, n), csr=self._d_csr(av), comm=PETSc.COMM_SELF)
             self.blocks = PETSc.KSP().create(PETSc.COMM_SELF)
             self.blocks.setType("preonly")
             self.blocks.getPC().setType("lu")
             self.blocks.getPC().setFactorSolverType("petsc")
             self.blocks.getPC().setFactorOrdering("amd")
-        elif len(ai) != len(self._mask_rows) or not np.array_equal(ai, self._mask_rows):
-            self._mask = None  # A has a new pattern (more contact couplings): rebuild the mask
-            self.D.destroy()
-            self.blocks.destroy()
-            return self._block_diagonal(A)
         else:
-            self.D.setValuesCSR(*self._csr_of_mask(ai, aj, av))
+            self.D.setValuesCSR(*self._d_csr(av))
             self.D.assemble()
         self.blocks.setOperators(self.D)
         self.blocks.setUp()
 
-    def _csr_of_mask(self, ai, aj, av):
-        """D's CSR arrays from A's (its row pointer and columns are those of the first call)."""
+    def _d_csr(self, av):
+        """D's CSR arrays from A's values (row pointer and columns fixed with the mask)."""
         return self._d_rows, self._d_cols, av[self._mask]
 
     def _rigid_modes(self) -> PETSc.Mat:
         """Z (n x 6 N): rigid-body modes of each particle about its current centroid."""
         p = self.problem
         nl = self.n_owned
-        x = p.V.tabulate_dof_coordinates()[:nl] + p.u.x.array[: 3 * nl].reshape(nl, 3)
+        x = self.X + p.u.x.array[: 3 * nl].reshape(nl, 3)
         k = self.node_particle
         N = self.n_particles
         sums = np.zeros((N, 4))

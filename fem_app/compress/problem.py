@@ -110,6 +110,7 @@ class CompressionProblem:
         np.add.at(vol, slot, _cell_volumes(msh))
         vol = self.comm.allreduce(vol, op=MPI.SUM)
         self.particle_ids = ids
+        self.cell_particle = pid  # particle id of every local cell (owned + ghost; -1: untagged ghost)
         self.particle_volumes = vol
         self.initial_volume = float(vol.sum())
         size = (6.0 * vol / np.pi) ** (1.0 / 3.0)

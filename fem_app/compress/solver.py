@@ -95,6 +95,15 @@ def rigid_body_modes(V) -> PETSc.NullSpace:
     return ns
 
 
+def _python_pc_gmres(max_it: int, restart: int) -> dict[str, str]:
+    """GMRES to 1e-10 for a preconditioner NewtonSolver sets in code (a PETSc python PC):
+    right-preconditioned, so the residual it reduces is the true one; a linear solve that
+    fails keeps its best iterate instead of stopping the Newton solve."""
+    return {"ksp_type": "gmres", "ksp_pc_side": "right", "ksp_rtol": "1e-10", "ksp_atol": "1e-30",
+            "ksp_max_it": str(max_it), "ksp_gmres_restart": str(restart), "snes_max_linear_solve_fail": "1000000",
+            "pc_type": "none"}
+
+
 def default_petsc_options(cfg) -> dict[str, str]:
     """SNES/KSP options from the config (before the pass-through ``petsc_options``)."""
     opts = {
@@ -106,19 +115,14 @@ def default_petsc_options(cfg) -> dict[str, str]:
         "snes_divergence_tolerance": "-1",
     }
     if cfg.linear_solver == "particles":
-        # GMRES with the two-level per-particle preconditioner (particle_pc.py, set in NewtonSolver)
-        opts.update({"ksp_type": "gmres", "ksp_pc_side": "right", "ksp_rtol": "1e-10", "ksp_atol": "1e-30",
-                     "ksp_max_it": "300", "ksp_gmres_restart": "100", "snes_max_linear_solve_fail": "1000000",
-                     "pc_type": "none"})
+        # the two-level per-particle preconditioner (particle_pc.py, set in NewtonSolver)
+        opts.update(_python_pc_gmres(max_it=300, restart=100))
     elif cfg.linear_solver == "mumps":
         opts.update({"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"})
         if getattr(cfg, "factor_reuse", False):
-            # right-preconditioned GMRES on an LU factorisation kept over Newton iterations
-            # (_KeptLU.update decides when to factorise again): the residual GMRES
-            # reduces is the true one; a linear solve that fails keeps its best iterate
-            opts.update({"ksp_type": "gmres", "ksp_pc_side": "right", "ksp_rtol": "1e-10", "ksp_atol": "1e-30",
-                         "ksp_max_it": str(REUSE_KSP_MAX_IT), "ksp_gmres_restart": str(REUSE_KSP_MAX_IT),
-                         "snes_max_linear_solve_fail": "1000000", "pc_type": "none"})
+            # an LU factorisation kept over Newton iterations (_KeptLU.update decides when
+            # to factorise again)
+            opts.update(_python_pc_gmres(max_it=REUSE_KSP_MAX_IT, restart=REUSE_KSP_MAX_IT))
     else:
         symmetric = cfg.nitsche_theta == 1 and cfg.friction == 0 and cfg.wall_friction == 0
         opts.update(
@@ -163,12 +167,12 @@ class NewtonSolver:
         # wall time (s) by part: contribution terms (begin_step/research are timed by the
         # contributions themselves), DOLFINx assembly, and the whole SNES solve
         self.timings = {"contribution_assembly": 0.0, "bulk_assembly": 0.0, "snes": 0.0, "matrix_setup": 0.0}
-        self.factor_reuse = cfg.linear_solver == "mumps" and getattr(cfg, "factor_reuse", False)
-        self._kept_lu = None
+        self._kept_lu = None  # set after the SNES options (a matrix may be built before)
         if not any(hasattr(c, "create_matrix") for c in self.contributions):
             self._build_matrix()  # else at the first begin_step (the couplings come from its search)
         self.snes.setFromOptions()
-        self._kept_lu = _KeptLU(self.snes, self.prefix, self.options) if self.factor_reuse else None
+        if cfg.linear_solver == "mumps" and getattr(cfg, "factor_reuse", False):
+            self._kept_lu = _KeptLU(self.snes, self.prefix, self.options)
         self._particle_pc = None
         if cfg.linear_solver == "particles":
             from .particle_pc import ParticlePreconditioner
@@ -227,7 +231,7 @@ class NewtonSolver:
             )
         self.A.setNearNullSpace(self.nullspace)
         self.snes.setJacobian(self._jacobian, self.A)
-        if getattr(self, "_kept_lu", None) is not None:
+        if self._kept_lu is not None:
             self._kept_lu.invalidate()  # a new matrix gets a new factorisation
         self.timings["matrix_setup"] += time.perf_counter() - t0
 
