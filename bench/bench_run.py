@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import resource
+import signal
 import time
 from pathlib import Path
 
@@ -149,6 +150,10 @@ def main():
     ap.add_argument("--progress", action="store_true")
     ap.add_argument("--output", default="/tmp/fem_app_bench_run")
     args = ap.parse_args()
+    # kill (SIGTERM) and Ctrl-C, also in a background job (which ignores SIGINT), stop a run the
+    # way Ctrl-C does: the compression writes its summary.json, so --resume counts the segment.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     comm = MPI.COMM_WORLD
     for n in args.counts:
         r = bench(n, args, comm)

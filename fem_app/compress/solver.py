@@ -55,10 +55,15 @@ class Contribution(Protocol):
     converged state (e.g. the contact projections moved), ``pattern_changed`` for a new
     matrix. Passes stop when nothing asks again, when a solve needs no Newton iteration, or
     after ``cfg.contact_max_passes``, or when a pass started with a residual below
-    ``cfg.contact_pass_rtol`` times the first pass's initial residual R0. The first pass is
-    solved to the SNES tolerances, the later ones only to ``PASS_INNER_FACTOR`` x
-    contact_pass_rtol x R0 (their projections are re-searched anyway; 40 % fewer
-    iterations late in a compression) and, with ``cfg.contact_pass_iterations`` = k > 0,
+    ``cfg.contact_pass_rtol`` times the first pass's initial residual R0. Every pass is
+    solved only to ``PASS_INNER_FACTOR`` x contact_pass_rtol x R0, the first one too (the
+    projections are re-searched after it anyway): 40 % fewer iterations late in a
+    compression for the later passes; for the first pass, whose quadratic tail went to the
+    SNES tolerance before, 1.3x fewer Newton iterations over the 50-particle benchmark
+    (1138 -> 870 with the failed attempts; its steps are easy more often and grow:
+    71 -> 57 steps; bench/README.md). A first pass after which nothing
+    moved is finished to the SNES tolerances. The later passes run, with
+    ``cfg.contact_pass_iterations`` = k > 0,
     for at most k Newton iterations (a capped pass that lowered the residual goes on to the
     next search).
     """
@@ -184,6 +189,7 @@ class NewtonSolver:
         self.snes.setConvergenceHistory(reset=True)
         self._fnorms: list[float] = []
         self._pass_atol: float | None = None
+        self._first_pass_rtol: float | None = None
         self.snes.setConvergenceTest(self._converged)
 
     def _converged(self, snes, it, norms):
@@ -207,6 +213,8 @@ class NewtonSolver:
             return R.CONVERGED_FNORM_ABS
         if it > 0 and fnorm <= rtol * h[0]:
             return R.CONVERGED_FNORM_RELATIVE
+        if it == 0 and self._pass_atol is None and self._first_pass_rtol is not None:
+            self._pass_atol = self._first_pass_rtol * fnorm  # the first pass: R0 is this residual
         if self._pass_atol is not None and fnorm <= self._pass_atol:
             return R.CONVERGED_FNORM_ABS
         if it >= max_it:
@@ -297,6 +305,9 @@ class NewtonSolver:
         max_passes = getattr(self.problem.cfg, "contact_max_passes", 1) if refiners else 1
         pass_rtol = getattr(self.problem.cfg, "contact_pass_rtol", 0.0)
         self._pass_atol = None
+        if refiners and pass_rtol > 0 and max_passes > 1:
+            # the first pass too is re-searched: solve it only as far as the later ones
+            self._first_pass_rtol = PASS_INNER_FACTOR * pass_rtol
         cap = getattr(self.problem.cfg, "contact_pass_iterations", 0) if refiners else 0
         max_it = self.snes.getTolerances()[3]
         while True:
@@ -319,11 +330,18 @@ class NewtonSolver:
             if self.passes > 1 and hist[0] <= getattr(self.problem.cfg, "contact_pass_rtol", 0.0) * hists[0][0]:
                 break
             results = [c.research(self.problem) for c in refiners]
-            if not any(again for again, _ in results):
-                break
             if any(changed for _, changed in results):
                 self._build_matrix()
-        self._pass_atol = None
+            if not any(again for again, _ in results):
+                if self.passes == 1 and self._first_pass_rtol is not None:
+                    # nothing moved after the loose first pass: finish it to the SNES tolerances
+                    self._pass_atol = self._first_pass_rtol = None
+                    ok, its, hist = self._snes_solve()
+                    self.passes += 1
+                    total += its
+                    hists.append(hist)
+                break
+        self._pass_atol = self._first_pass_rtol = None
         self.snes.setTolerances(max_it=max_it)
         self.pass_histories = hists
         worked = [h for h in hists if len(h) > 1]
