@@ -65,7 +65,7 @@ class Contribution(Protocol):
     moved is finished to the SNES tolerances. The later passes run, with
     ``cfg.contact_pass_iterations`` = k > 0,
     for at most k Newton iterations (a capped pass that lowered the residual goes on to the
-    next search).
+    next search; one that raised it is solved on without the cap).
     """
 
     def begin_step(self, problem) -> bool: ...
@@ -314,8 +314,16 @@ class NewtonSolver:
             if cap and self.passes == 1:
                 self.snes.setTolerances(max_it=min(cap, max_it))
             ok, its, hist = self._snes_solve()
-            if cap and self.passes >= 1 and not ok and its == cap and hist[-1] < hist[0]:
-                ok = True  # a capped pass that lowered the residual: search again from there
+            if cap and self.passes >= 1 and not ok and its == cap:
+                if hist[-1] < hist[0]:
+                    ok = True  # a capped pass that lowered the residual: search again from there
+                else:
+                    # its iterations raised the residual: solve this pass without the cap
+                    # (failing the step here wasted a third of the failed attempts)
+                    self.snes.setTolerances(max_it=max_it)
+                    ok, more, rest = self._snes_solve()
+                    self.snes.setTolerances(max_it=min(cap, max_it))
+                    its, hist = its + more, np.concatenate([hist, rest[1:]])
             self.passes += 1
             total += its
             hists.append(hist)

@@ -1,0 +1,104 @@
+"""The contact-pass logic of NewtonSolver.solve (search / solve / search ...) on scripted
+Newton solves: which tolerance each pass gets, when a pass is finished or solved uncapped.
+
+The solves are stand-ins (``_snes_solve`` returns scripted residual histories and records the
+tolerances it was called with), so the tests pin the control flow exactly; the physics of the
+passes is tested on packed boxes (test_packed_box.py)."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from petsc4py import PETSc
+
+from fem_app.compress.solver import PASS_INNER_FACTOR, NewtonSolver
+
+R = PETSc.SNES.ConvergedReason
+
+
+class _Snes:
+    def __init__(self, max_it=50):
+        self.tol = [1e-8, 1e-12, 0.0, max_it]
+
+    def getTolerances(self):
+        return tuple(self.tol)
+
+    def setTolerances(self, max_it=None):
+        self.tol[3] = max_it
+
+
+class _Refiner:
+    """A contribution whose search asks for ``again`` passes, then reports nothing moved."""
+
+    def __init__(self, again):
+        self.again = list(again)
+
+    def research(self, problem):
+        return (self.again.pop(0) if self.again else False), False
+
+
+def _solver(script, again, pass_rtol=1e-2, cap=1, max_passes=12):
+    """A NewtonSolver without PETSc objects: ``script`` is a list of (ok, residual history)
+    handed out by successive solves; ``calls`` records (max_it, pass_atol, first_pass_rtol)."""
+    s = object.__new__(NewtonSolver)
+    s.problem = SimpleNamespace(cfg=SimpleNamespace(contact_max_passes=max_passes, contact_pass_rtol=pass_rtol,
+                                                    contact_pass_iterations=cap, snes_stagnation=8))
+    s.contributions = [_Refiner(again)]
+    s.snes = _Snes()
+    s.begin_step = lambda: None
+    s._build_matrix = lambda: None
+    s._pass_atol = s._first_pass_rtol = None
+    s.calls = []
+    script = list(script)
+
+    def snes_solve():
+        s.calls.append((s.snes.getTolerances()[3], s._pass_atol, s._first_pass_rtol))
+        ok, hist = script.pop(0)
+        return ok, len(hist) - 1, np.array(hist)
+
+    s._snes_solve = snes_solve
+    return s
+
+
+def test_the_first_pass_is_solved_loosely_and_the_later_ones_capped():
+    # the third pass starts below contact_pass_rtol x R0 = 1e-2: the last one
+    s = _solver([(True, [1.0, 1e-2, 1e-4]), (True, [5e-2, 2e-2]), (True, [5e-3, 1e-3])], again=[True, True])
+    ok, its, _ = s.solve()
+    assert ok and its == 4 and s.passes == 3
+    # first pass: no absolute pass tolerance yet, its relative one armed (set from its R0)
+    assert s.calls[0] == (50, None, PASS_INNER_FACTOR * 1e-2)
+    # later passes: capped at one iteration, pass tolerance from the first residual
+    assert s.calls[1][:2] == (1, pytest.approx(PASS_INNER_FACTOR * 1e-2 * 1.0))
+    assert s._pass_atol is None and s._first_pass_rtol is None and s.snes.getTolerances()[3] == 50
+
+
+def test_a_first_pass_after_which_nothing_moved_is_finished_to_the_snes_tolerance():
+    s = _solver([(True, [1.0, 1e-2, 1e-4]), (True, [1e-4, 1e-8, 1e-12])], again=[False])
+    ok, its, _ = s.solve()
+    assert ok and s.passes == 2 and its == 4
+    assert s.calls[1] == (50, None, None)  # uncapped, no pass tolerance: SNES's own
+
+
+def test_a_capped_pass_that_raised_the_residual_is_solved_on_uncapped():
+    s = _solver([(True, [1.0, 1e-3]), (False, [2e-2, 3e-2]), (True, [3e-2, 1e-3, 1e-5]), (True, [5e-3, 1e-3])],
+                again=[True, True])
+    ok, its, _ = s.solve()
+    assert ok, "the step must not fail because one capped iteration raised the residual"
+    assert [c[0] for c in s.calls] == [50, 1, 50, 1]
+    assert s.pass_histories[1].tolist() == [2e-2, 3e-2, 1e-3, 1e-5] and its == 1 + 3 + 1
+
+
+def test_a_capped_pass_that_fails_uncapped_fails_the_step():
+    s = _solver([(True, [1.0, 1e-3]), (False, [2e-2, 3e-2]), (False, [3e-2, 4e-2, 5e-2])], again=[True])
+    ok, _, _ = s.solve()
+    assert not ok and s.passes == 2
+
+
+def test_converged_uses_the_first_residual_for_the_loose_first_pass():
+    s = _solver([], again=[])
+    s._first_pass_rtol = 1e-3
+    snes = _Snes()
+    assert s._converged(snes, 0, (0, 0, 2.0)) == R.ITERATING
+    assert s._pass_atol == pytest.approx(2e-3)
+    assert s._converged(snes, 1, (0, 0, 3e-3)) == R.ITERATING
+    assert s._converged(snes, 2, (0, 0, 1.9e-3)) == R.CONVERGED_FNORM_ABS
