@@ -80,6 +80,7 @@ def bench(count: int, args, comm) -> dict:
     t_mesh = time.perf_counter() - t0
     cfg = CompressConfig(final_volume_fraction=args.final_vf, friction=0.1, side_wall_friction=0.0,
                          regularisation=args.regularisation, steps=40, easy_iterations=8, grow_factor=2.0,
+                         max_step=args.max_step,
                          linear_solver=args.linear_solver, factor_reuse=bool(args.factor_reuse),
                          fields_every=10**6, contact_pass_rtol=1e-2, contact_pass_iterations=1, contact_max_passes=12,
                          snes_rtol=1e-8, petsc_options=_lu_options(args, comm))
@@ -144,6 +145,8 @@ def main():
     ap.add_argument("--linear-solver", default="particles", choices=("particles", "mumps", "gamg"))
     ap.add_argument("--serial-lu", default="petsc", choices=("petsc", "mumps"), help="LU package of serial runs")
     ap.add_argument("--factor-reuse", type=int, default=1, choices=(0, 1), help="keep LU factorisations (1, default)")
+    ap.add_argument("--max-step", type=float, default=0.025,
+                    help="largest load step (fraction of the travel; default the nominal 1/40: larger steps moved the final force by 8 %%)")
     ap.add_argument("--max-steps", type=int, default=None)
     ap.add_argument("--resume", action="store_true", help="continue runs from their checkpoints in --output")
     ap.add_argument("--seed", type=int, default=1)
@@ -156,7 +159,12 @@ def main():
     signal.signal(signal.SIGTERM, signal.default_int_handler)
     comm = MPI.COMM_WORLD
     for n in args.counts:
-        r = bench(n, args, comm)
+        try:
+            r = bench(n, args, comm)
+        except KeyboardInterrupt:
+            if comm.rank == 0:
+                print(f"N={n}: interrupted (summary.json written); continue with --resume", flush=True)
+            raise SystemExit(130)
         if comm.rank == 0:
             t = r["timings"]
             split = ", ".join(f"{k} {v:.1f}" for k, v in t.items())
