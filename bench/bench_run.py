@@ -9,6 +9,7 @@ matrix setup, output; max over ranks) and the peak memory (max RSS per rank, sum
 Solver: the demo's settings, with ``--linear-solver particles`` (default: GMRES with the
 per-particle two-level preconditioner) or ``mumps`` (LU; serial runs use PETSc's own LU
 with AMD ordering, ``--factor-reuse 1`` keeps factorisations).
+Load steps grow up to ``--max-step`` (default 0.025, the nominal 1/40 of the travel).
 ``--max-steps K`` stops each compression after K steps (status "paused"): the per-step
 figures are then measured, the totals are not. ``--resume`` continues the runs in
 ``--output`` from their checkpoints (a killed or paused run); the printed times then add up
