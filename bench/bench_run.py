@@ -85,7 +85,8 @@ def bench(count: int, args, comm) -> dict:
                          linear_solver=args.linear_solver, factor_reuse=bool(args.factor_reuse),
                          fields_every=10**6, contact_pass_rtol=1e-2, contact_pass_iterations=1, contact_max_passes=12,
                          snes_rtol=1e-8, petsc_options=_lu_options(args, comm))
-    previous = _read_summary(out, comm) if resume else None  # of the call this one continues
+    if resume:  # the call this one continues may have been interrupted: count its time now
+        _record_interrupted(out, _read_summary(out, comm), comm)
     t0 = time.perf_counter()
     try:
         s = run_compression(loaded.mesh, loaded.cell_tags, loaded.facet_tags, loaded.box, cfg, out,
@@ -100,7 +101,7 @@ def bench(count: int, args, comm) -> dict:
     its = sum(int(line.split(",")[12]) for line in hist[1:]) if hist else 0
     segment = dict(compress_s=t_comp, timings=s.get("timings_s", {}), factorisations=s.get("lu_factorisations"),
                    peak_mb=rss, pack_s=t_pack, mesh_s=t_mesh, load=s["load"])
-    segments = _segments(out, segment, resume, previous, comm)  # a resumed run adds up its sessions
+    segments = _segments(out, segment, resume, comm)  # a resumed run adds up its sessions
     total = lambda key: sum(g[key] or 0 for g in segments)  # noqa: E731
     timings = {k: sum(g["timings"].get(k, 0.0) for g in segments) for k in segment["timings"]}
     return dict(N=count, ranks=comm.size, cells=s["cells"], dofs=s["dofs"], status=s["status"], load=s["load"],
@@ -116,23 +117,37 @@ def _read_summary(out: Path, comm) -> dict | None:
     return comm.bcast(s, root=0)
 
 
-def _segments(out: Path, segment: dict, resume: bool, previous: dict | None, comm) -> list[dict]:
+def _write_segments(path: Path, segments: list[dict]) -> None:
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(segments, indent=1))
+    tmp.replace(path)
+
+
+def _record_interrupted(out: Path, previous: dict | None, comm) -> None:
+    """Add the segment of an interrupted call (killed at the end of a session, or Ctrl-C: its
+    summary.json was written, its segment not) to bench_segments.json, at the start of the
+    call that resumes it, so that a chain of interrupted calls keeps every segment."""
+    path = out / "bench_segments.json"
+    if comm.rank == 0 and previous is not None:
+        segments = json.loads(path.read_text()) if path.exists() else []
+        if previous.get("load", 0.0) > max((g.get("load", 0.0) for g in segments), default=0.0):
+            segments.append(dict(compress_s=previous.get("wall_time_s", 0.0), timings=previous.get("timings_s", {}),
+                                 factorisations=previous.get("lu_factorisations"), peak_mb=0.0, pack_s=0.0,
+                                 mesh_s=0.0, load=previous["load"], note="interrupted call, from its summary.json"))
+            _write_segments(path, segments)
+    comm.barrier()
+
+
+def _segments(out: Path, segment: dict, resume: bool, comm) -> list[dict]:
     """The compression segments of this run (one per call; ``--resume`` appends), kept in
-    bench_segments.json. A resumed call whose predecessor was interrupted (killed by the end of
-    a session: its summary.json was written, its segment not) first adds that one from its summary."""
+    bench_segments.json."""
     path = out / "bench_segments.json"
     segments = []
     if comm.rank == 0:
         if resume and path.exists():
             segments = json.loads(path.read_text())
-        if previous is not None and previous.get("load", 0.0) > max((g.get("load", 0.0) for g in segments), default=0.0):
-            segments.append(dict(compress_s=previous.get("wall_time_s", 0.0), timings=previous.get("timings_s", {}),
-                                 factorisations=previous.get("lu_factorisations"), peak_mb=0.0, pack_s=0.0,
-                                 mesh_s=0.0, load=previous["load"]))
         segments.append(segment)
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(segments, indent=1))
-        tmp.replace(path)
+        _write_segments(path, segments)
     return comm.bcast(segments, root=0)
 
 
