@@ -84,7 +84,7 @@ def bench(count: int, args, comm) -> dict:
                          max_step=args.max_step,
                          linear_solver=args.linear_solver, factor_reuse=bool(args.factor_reuse),
                          fields_every=10**6, contact_pass_rtol=1e-2, contact_pass_iterations=1, contact_max_passes=12,
-                         snes_rtol=1e-8, petsc_options=_lu_options(args, comm))
+                         snes_rtol=1e-8, line_search=args.line_search, petsc_options=_lu_options(args, comm))
     if resume:  # the call this one continues may have been interrupted: count its time now
         _record_interrupted(out, _read_summary(out, comm), comm)
     t0 = time.perf_counter()
@@ -163,6 +163,8 @@ def main():
     ap.add_argument("--factor-reuse", type=int, default=1, choices=(0, 1), help="keep LU factorisations (1, default)")
     ap.add_argument("--max-step", type=float, default=0.025,
                     help="largest load step (fraction of the travel; default the nominal 1/40: larger steps moved the final force by 8 %%)")
+    ap.add_argument("--line-search", default="bt", choices=("bt", "l2", "basic"),
+                    help="SNES line search (bt: 3 cut attempts instead of 14 on the 50-particle bed)")
     ap.add_argument("--max-steps", type=int, default=None)
     ap.add_argument("--resume", action="store_true", help="continue runs from their checkpoints in --output")
     ap.add_argument("--seed", type=int, default=1)

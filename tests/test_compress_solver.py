@@ -68,3 +68,16 @@ def test_regularisation_scales_with_the_inverse_step(block):
         assert problem.reg_scale.value == pytest.approx(4.0)
     finally:
         solver.destroy()
+
+
+def test_line_search_reaches_petsc_and_is_checked():
+    """``line_search`` sets SNES's line search (l2 by default); other values are refused by name."""
+    from fem_app.compress.solver import default_petsc_options
+    from fem_app.config import from_mapping
+    from fem_app.errors import ConfigError
+
+    assert default_petsc_options(CompressConfig())["snes_linesearch_type"] == "l2"
+    cfg = from_mapping(CompressConfig, {"line_search": "bt"}, "compress")
+    assert default_petsc_options(cfg)["snes_linesearch_type"] == "bt"
+    with pytest.raises(ConfigError, match=r"'compress.line_search': expected one of 'l2', 'bt', 'basic'"):
+        from_mapping(CompressConfig, {"line_search": "cp"}, "compress")

@@ -1,7 +1,9 @@
 """PETSc SNES for the compression problem, with hooks for extra contact contributions.
 
-Newton (``newtonls``, line search ``l2`` by default: ``bt`` stalled and ``basic`` cycled
-on contact problems, see the shared notes) drives DOLFINx assembly of the residual and
+Newton (``newtonls``; line search ``cfg.line_search``: ``l2`` by default, where ``bt``
+had stalled and ``basic`` cycled on early contact problems (shared notes); on the
+50-particle benchmark bed ``bt`` let 4x fewer Newton solves cycle between contact states
+than ``l2`` (bench/README.md), the benchmark and the demo use it) drives DOLFINx assembly of the residual and
 exact Jacobian of :class:`~fem_app.compress.problem.CompressionProblem`. The default
 linear solver is a Krylov method with GAMG and the six rigid-body modes as near-null
 space (CG for the symmetric frictionless theta = 1 variant, GMRES otherwise); MUMPS LU
@@ -113,7 +115,7 @@ def default_petsc_options(cfg) -> dict[str, str]:
     """SNES/KSP options from the config (before the pass-through ``petsc_options``)."""
     opts = {
         "snes_type": "newtonls",
-        "snes_linesearch_type": "l2",
+        "snes_linesearch_type": cfg.line_search,
         "snes_rtol": f"{cfg.snes_rtol:g}",
         "snes_stol": "0",
         "snes_max_it": str(cfg.snes_max_it),
