@@ -9,7 +9,9 @@ matrix setup, output; max over ranks) and the peak memory (max RSS per rank, sum
 Solver: the demo's settings, with ``--linear-solver particles`` (default: GMRES with the
 per-particle two-level preconditioner) or ``mumps`` (LU; serial runs use PETSc's own LU
 with AMD ordering, ``--factor-reuse 1`` keeps factorisations).
-Load steps grow up to ``--max-step`` (default 0.025, the nominal 1/40 of the travel).
+Load steps grow up to ``--max-step`` (default 0.0125 of the travel: at 0.025 the 50-particle
+bed ends on another branch, its force 8 % higher; bench/README.md), line search ``--line-search``
+(default bt).
 ``--max-steps K`` stops each compression after K steps (status "paused"): the per-step
 figures are then measured, the totals are not. ``--resume`` continues the runs in
 ``--output`` from their checkpoints (a killed or paused run); the printed times then add up
@@ -161,8 +163,8 @@ def main():
     ap.add_argument("--linear-solver", default="particles", choices=("particles", "mumps", "gamg"))
     ap.add_argument("--serial-lu", default="petsc", choices=("petsc", "mumps"), help="LU package of serial runs")
     ap.add_argument("--factor-reuse", type=int, default=1, choices=(0, 1), help="keep LU factorisations (1, default)")
-    ap.add_argument("--max-step", type=float, default=0.025,
-                    help="largest load step (fraction of the travel; default the nominal 1/40: larger steps moved the final force by 8 %%)")
+    ap.add_argument("--max-step", type=float, default=0.0125,
+                    help="largest load step (fraction of the travel; steps of 0.025 moved the 50-particle final force by 8 %%)")
     ap.add_argument("--line-search", default="bt", choices=("bt", "l2", "basic"),
                     help="SNES line search (bt: 3 cut attempts instead of 14 on the 50-particle bed)")
     ap.add_argument("--max-steps", type=int, default=None)
