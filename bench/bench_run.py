@@ -166,7 +166,7 @@ def main():
     ap.add_argument("--max-step", type=float, default=0.0125,
                     help="largest load step (fraction of the travel; steps of 0.025 moved the 50-particle final force by 8 %%)")
     ap.add_argument("--line-search", default="bt", choices=("bt", "l2", "basic"),
-                    help="SNES line search (bt: 3 cut attempts instead of 14 on the 50-particle bed)")
+                    help="SNES line search (bt: 1 cut attempt instead of 10 on the 50-particle bed)")
     ap.add_argument("--max-steps", type=int, default=None)
     ap.add_argument("--resume", action="store_true", help="continue runs from their checkpoints in --output")
     ap.add_argument("--seed", type=int, default=1)

@@ -49,7 +49,7 @@ HELP = {
     "easy_iterations": "a step needing at most this many Newton iterations is easy",
     "linear_solver": "auto (particles with particle contact, else gamg), gamg (Krylov + AMG with rigid-body modes), mumps (direct LU) or particles (GMRES, per-particle two-level preconditioner)",
     "factor_reuse": "with mumps: keep an LU factorisation over Newton iterations as GMRES preconditioner",
-    "line_search": "SNES line search: l2, bt (backtracking; 4x fewer Newton iterations on the 50-particle benchmark bed) or basic",
+    "line_search": "SNES line search: l2, bt (backtracking; 10x fewer failed, cycling Newton solves on the 50-particle benchmark bed) or basic",
     "snes_rtol": "Newton relative residual tolerance",
     "snes_atol": "Newton absolute residual tolerance, in units of E L^2",
     "snes_max_it": "Newton iterations before the step is cut",

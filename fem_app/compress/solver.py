@@ -2,8 +2,9 @@
 
 Newton (``newtonls``; line search ``cfg.line_search``: ``l2`` by default, where ``bt``
 had stalled and ``basic`` cycled on early contact problems (shared notes); on the
-50-particle benchmark bed ``bt`` let 4x fewer Newton solves cycle between contact states
-than ``l2`` (bench/README.md), the benchmark and the demo use it) drives DOLFINx assembly of the residual and
+50-particle benchmark bed ``bt`` let 10x fewer Newton solves cycle between contact states
+than ``l2`` (1 instead of 10 at steps up to 0.0125; bench/README.md), the benchmark and
+the demo use it) drives DOLFINx assembly of the residual and
 exact Jacobian of :class:`~fem_app.compress.problem.CompressionProblem`. The default
 linear solver is a Krylov method with GAMG and the six rigid-body modes as near-null
 space (CG for the symmetric frictionless theta = 1 variant, GMRES otherwise); MUMPS LU
@@ -62,8 +63,8 @@ class Contribution(Protocol):
     projections are re-searched after it anyway): 40 % fewer iterations late in a
     compression for the later passes; for the first pass, whose quadratic tail went to the
     SNES tolerance before, 1.3x fewer Newton iterations over the 50-particle benchmark
-    (1138 -> 870 with the failed attempts; its steps are easy more often and grow:
-    71 -> 57 steps; bench/README.md). A first pass after which nothing
+    (line search l2, steps up to 0.2: 1138 -> 870 with the failed attempts; its steps are
+    easy more often and grow: 71 -> 57 steps; bench/README.md). A first pass after which nothing
     moved is finished to the SNES tolerances. The later passes run, with
     ``cfg.contact_pass_iterations`` = k > 0,
     for at most k Newton iterations (a capped pass that lowered the residual goes on to the
@@ -340,16 +341,19 @@ class NewtonSolver:
             if self.passes > 1 and hist[0] <= getattr(self.problem.cfg, "contact_pass_rtol", 0.0) * hists[0][0]:
                 break
             results = [c.research(self.problem) for c in refiners]
+            again = any(a for a, _ in results)
+            finish = not again and self.passes == 1 and self._first_pass_rtol is not None
+            if not (again or finish):
+                break
             if any(changed for _, changed in results):
                 self._build_matrix()
-            if not any(again for again, _ in results):
-                if self.passes == 1 and self._first_pass_rtol is not None:
-                    # nothing moved after the loose first pass: finish it to the SNES tolerances
-                    self._pass_atol = self._first_pass_rtol = None
-                    ok, its, hist = self._snes_solve()
-                    self.passes += 1
-                    total += its
-                    hists.append(hist)
+            if finish:
+                # nothing moved after the loose first pass: finish it to the SNES tolerances
+                self._pass_atol = self._first_pass_rtol = None
+                ok, its, hist = self._snes_solve()
+                self.passes += 1
+                total += its
+                hists.append(hist)
                 break
         self._pass_atol = self._first_pass_rtol = None
         self.snes.setTolerances(max_it=max_it)
