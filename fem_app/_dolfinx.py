@@ -87,16 +87,43 @@ def xdmf_file(comm, path, mode: str):
 # --- mesh stage (fem_app.mesh): mesh creation, tags, XDMF -------------------------------------
 
 
-def create_tet_mesh(comm, cells: np.ndarray, x: np.ndarray):
+def create_tet_mesh(comm, cells: np.ndarray, x: np.ndarray, cell_ranks: np.ndarray | None = None):
     """Distributed P1 tetrahedral mesh from cells (m, 4) of input node indices and nodes (n, 3).
 
     The input may live on one rank (other ranks pass (0, 4) / (0, 3) arrays) or be
-    split in blocks across ranks (node index = global input row).
+    split in blocks across ranks (node index = global input row). ``cell_ranks`` (m,):
+    the rank that is to own each of this rank's input cells, in place of DOLFINx's graph
+    partitioner (no ghost cells are added: meant for partitions whose parts share no facet).
     """
     import ufl
 
     domain = ufl.Mesh(ufl.VectorElement("Lagrange", ufl.tetrahedron, 1))
-    return dolfinx.mesh.create_mesh(comm, np.asarray(cells, np.int64), np.asarray(x, float), domain)
+    cells, x = np.asarray(cells, np.int64), np.asarray(x, float)
+    if cell_ranks is None or comm.size == 1:
+        return dolfinx.mesh.create_mesh(comm, cells, x, domain)
+    dest = np.asarray(cell_ranks, np.int32).reshape(-1, 1)
+    if len(dest) != len(cells):
+        raise ValueError(f"cell_ranks has {len(dest)} entries for {len(cells)} cells")
+
+    def partitioner(_comm, _nparts, _tdim, _cells, _ghost_mode):  # 0.5.2 signature (0.6+: 4 arguments)
+        return dolfinx.cpp.graph.AdjacencyList_int32(dest)
+
+    return dolfinx.mesh.create_mesh(comm, cells, x, domain, dolfinx.mesh.GhostMode.shared_facet, partitioner)
+
+
+def cells_as_input_nodes(msh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(owned cells (m, k) as input node indices, input index of every local node, node coordinates (n, 3))."""
+    nown = msh.topology.index_map(msh.topology.dim).size_local
+    dofmap = msh.geometry.dofmap.array.reshape(-1, len(msh.geometry.dofmap.links(0)))
+    igi = np.asarray(msh.geometry.input_global_indices, np.int64)
+    return igi[dofmap[:nown]], igi, np.asarray(msh.geometry.x, float)
+
+
+def entities_as_input_nodes(msh, dim: int, entities: np.ndarray) -> np.ndarray:
+    """Vertices of mesh entities of dimension ``dim`` (local indices) as input node indices (P1 geometry)."""
+    geo = dolfinx.cpp.mesh.entities_to_geometry(cpp_mesh(msh), dim, np.asarray(entities, np.int32), False)
+    igi = np.asarray(msh.geometry.input_global_indices, np.int64)
+    return igi[np.asarray(geo, np.int64).reshape(len(entities), -1)]
 
 
 def gmsh_node_permutation(cell_type: str, num_nodes: int) -> np.ndarray:

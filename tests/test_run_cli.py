@@ -106,8 +106,13 @@ def test_bad_config_is_one_line_exit_2(tmp_path, capsys, text, message):
 
 
 @pytest.mark.mpi(min_size=2)
-def test_run_under_mpi_equals_serial(tmp_path):
+@pytest.mark.parametrize("per_rank", [4, 1])  # 3 particles: graph partition (the default), whole particles
+def test_run_under_mpi_equals_serial(tmp_path, monkeypatch, per_rank):
     from mpi4py import MPI
+
+    import fem_app.mesh.io
+
+    monkeypatch.setattr(fem_app.mesh.io, "PARTICLES_PER_RANK_AUTO", per_rank)
 
     world = MPI.COMM_WORLD
     base = world.bcast(str(tmp_path), root=0)

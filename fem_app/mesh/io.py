@@ -40,11 +40,14 @@ from pathlib import Path
 import numpy as np
 
 from .. import _dolfinx
+from . import partition
 from ..errors import InputFileError
 from .reference import gmsh_session
 from .replicate import MeshData
 
 FORMAT = "fem_app mesh v1"
+PARTITIONS = ("auto", "particles", "graph")
+PARTICLES_PER_RANK_AUTO = 4  # partition "auto": whole particles per rank from this many particles per rank
 
 
 def sidecar_path(path: str | os.PathLike) -> Path:
@@ -329,7 +332,34 @@ def _read_msh_arrays(path: Path):
     return x, cells, ctags, facets, ftags
 
 
-def _load_msh(path: Path, comm, shell_offset):
+def _particle_of_tag(tags: np.ndarray, shell_offset) -> np.ndarray:
+    t = np.asarray(tags, np.int64)
+    return t if shell_offset is None else np.where(t > shell_offset, t - shell_offset, t)
+
+
+def _distribute(comm, x, cells, ctags, facet_blocks, shell_offset, whole_particles: bool):
+    """Mesh and tags from input arrays on rank 0 (empty elsewhere): (msh, cell_tags, [facet tags per block]).
+
+    With ``whole_particles`` the cells go to ranks by :func:`.partition.cell_parts` (each
+    particle, with its shell, on one rank; neighbouring particles together), else DOLFINx's
+    graph partitioner decides.
+    """
+    ranks = None
+    if whole_particles:
+        if comm.rank == 0:
+            ranks = partition.cell_parts(_particle_of_tag(ctags, shell_offset), x[cells].mean(axis=1), comm.size)
+        else:
+            ranks = np.zeros(0, np.int32)
+    msh = _dolfinx.create_tet_mesh(comm, cells, x, ranks)
+    ct = _dolfinx.meshtags_from_input_entities(msh, 3, cells, ctags)
+    return msh, ct, [_dolfinx.meshtags_from_input_entities(msh, 2, e, v) for e, v in facet_blocks]
+
+
+def _empty_blocks(n: int):
+    return [(np.zeros((0, 3), np.int64), np.zeros(0, np.int32))] * n
+
+
+def _load_msh(path: Path, comm, shell_offset, whole_particles: bool):
     if comm.rank == 0:
         try:
             x, cells, ctags, facets, ftags = _read_msh_arrays(path)
@@ -343,21 +373,63 @@ def _load_msh(path: Path, comm, shell_offset):
         raise InputFileError(err)
     if comm.rank == 0:
         interface = ftags > shell_offset if shell_offset is not None else np.zeros(len(ftags), bool)
-        ents = [(3, cells, ctags), (2, facets[~interface], ftags[~interface]),
-                (2, facets[interface], ftags[interface])]
+        blocks = [(facets[~interface], ftags[~interface]), (facets[interface], ftags[interface])]
     else:
-        cells, x = np.zeros((0, 4), np.int64), np.zeros((0, 3))
-        ents = [(3, cells, np.zeros(0, np.int32))] + [(2, np.zeros((0, 3), np.int64), np.zeros(0, np.int32))] * 2
-    msh = _dolfinx.create_tet_mesh(comm, cells, x)
-    ct, ft, it = (_dolfinx.meshtags_from_input_entities(msh, d, e, v) for d, e, v in ents)
+        cells, x, ctags = np.zeros((0, 4), np.int64), np.zeros((0, 3)), np.zeros(0, np.int32)
+        blocks = _empty_blocks(2)
+    msh, ct, (ft, it) = _distribute(comm, x, cells, ctags, blocks, shell_offset, whole_particles)
     return msh, ct, ft, (it if shell_offset is not None else None)
 
 
-def load_mesh(path: str | os.PathLike, comm=None) -> LoadedMesh:
+def _gather_on_root(msh, ct, facet_tags):
+    """The input arrays of a distributed mesh on rank 0 (x, cells, cell tags, [(facets, values)]); empty elsewhere.
+
+    Cells and facets are given by input node indices, so the mesh can be created again
+    with another partition and its nodes keep their input numbering.
+    """
+    comm = msh.comm
+    cells, igi, xg = _dolfinx.cells_as_input_nodes(msh)
+    nown = len(cells)
+    own = ct.indices < nown
+    cval = np.full(nown, -1, np.int32)
+    cval[ct.indices[own]] = ct.values[own]
+    blocks = [(_dolfinx.entities_as_input_nodes(msh, 2, t.indices), np.asarray(t.values, np.int32)) for t in facet_tags]
+    got = comm.gather((cells, cval, igi, xg, blocks), root=0)
+    if comm.rank != 0:
+        return np.zeros((0, 3)), np.zeros((0, 4), np.int64), np.zeros(0, np.int32), _empty_blocks(len(facet_tags))
+    x = np.zeros((max(int(g[2].max()) if len(g[2]) else -1 for g in got) + 1, 3))
+    for g in got:
+        x[g[2]] = g[3]
+    cells = np.concatenate([g[0] for g in got])
+    cval = np.concatenate([g[1] for g in got])
+    out = []
+    for k in range(len(facet_tags)):
+        ents = np.concatenate([g[4][k][0] for g in got])
+        vals = np.concatenate([g[4][k][1] for g in got])
+        _, first = np.unique(np.sort(ents, axis=1), axis=0, return_index=True)  # shared facets once
+        out.append((ents[np.sort(first)], vals[np.sort(first)]))
+    return x, cells, cval, out
+
+
+def whole_particle_partition(partition: str, n_particles: int, comm) -> bool:
+    """Whether ``load_mesh(..., partition)`` gives each rank whole particles (see :func:`load_mesh`)."""
+    if partition not in PARTITIONS:
+        raise ValueError(f"partition '{partition}' unknown; use one of {PARTITIONS}")
+    if comm.size == 1 or partition == "graph":
+        return False
+    return partition == "particles" or n_particles >= PARTICLES_PER_RANK_AUTO * comm.size
+
+
+def load_mesh(path: str | os.PathLike, comm=None, partition: str = "auto") -> LoadedMesh:
     """Load ``NAME.msh`` (or ``NAME.xdmf``) and its sidecar ``NAME.json`` into DOLFINx, serial or MPI.
 
-    Collective on ``comm`` (default ``MPI.COMM_WORLD``). The partitioner may split a
-    particle across ranks; MeshTags include ghost entities, count owned ones with
+    Collective on ``comm`` (default ``MPI.COMM_WORLD``). ``partition`` (under MPI):
+    ``"particles"`` gives each rank whole, neighbouring particles (recursive coordinate
+    bisection of the particle centroids, :mod:`.partition`; no ghost cells, contact search
+    local to the cut planes), ``"graph"`` leaves it to DOLFINx's graph partitioner (which
+    may split a particle across ranks and scatters a rank's particles over the box),
+    ``"auto"`` takes ``"particles"`` from ``PARTICLES_PER_RANK_AUTO`` particles per rank on.
+    MeshTags include ghost entities, count owned ones with
     :meth:`LoadedMesh.owned_cells_per_tag`.
     """
     if comm is None:
@@ -369,13 +441,18 @@ def load_mesh(path: str | os.PathLike, comm=None) -> LoadedMesh:
         raise InputFileError(f"mesh file '{path}' not found; create it with 'fem-app mesh PACKING.csv -o {path}'")
     meta = read_sidecar(path)
     off = meta.get("shell_offset")
+    whole = whole_particle_partition(partition, len(meta["particle_ids"]), comm)
     if path.suffix == ".xdmf":
         names = ["cell_tags", "facet_tags"] + (["interface_tags"] if off is not None else [])
         msh, tags = _dolfinx.read_xdmf_mesh(comm, path, names)
         ct, ft = tags[0], tags[1]
         it = tags[2] if off is not None else None
+        if whole:  # the parallel read distributes by the graph partitioner: redistribute
+            x, cells, cval, blocks = _gather_on_root(msh, ct, [t for t in (ft, it) if t is not None])
+            msh, ct, fts = _distribute(comm, x, cells, cval, blocks, off, True)
+            ft, it = fts[0], (fts[1] if off is not None else None)
     elif path.suffix == ".msh":
-        msh, ct, ft, it = _load_msh(path, comm, off)
+        msh, ct, ft, it = _load_msh(path, comm, off, whole)
     else:
         raise InputFileError(f"mesh file '{path}' must end in .msh or .xdmf")
     for t, name in zip((ct, ft, it), ("cell_tags", "facet_tags", "interface_tags")):
