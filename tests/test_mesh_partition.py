@@ -57,3 +57,23 @@ def test_cells_of_one_body_share_a_part():
 def test_bad_number_of_parts():
     with pytest.raises(ValueError, match="nparts"):
         bisect_particles(grid(3), np.ones(3), 0)
+
+
+class _Comm:
+    def __init__(self, size):
+        self.size = size
+
+
+def test_which_loads_use_the_particle_partition():
+    from fem_app.errors import InputFileError
+    from fem_app.mesh.io import PARTICLES_PER_RANK_AUTO, whole_particle_partition
+
+    assert not whole_particle_partition("particles", 100, _Comm(1))  # serial: nothing to partition
+    assert not whole_particle_partition("graph", 100, _Comm(2))
+    assert whole_particle_partition("auto", PARTICLES_PER_RANK_AUTO * 2, _Comm(2))
+    assert not whole_particle_partition("auto", PARTICLES_PER_RANK_AUTO * 2 - 1, _Comm(2))
+    assert whole_particle_partition("particles", 2, _Comm(2))
+    with pytest.raises(InputFileError, match="a particle per rank"):
+        whole_particle_partition("particles", 3, _Comm(4))
+    with pytest.raises(ValueError, match="unknown"):
+        whole_particle_partition("metis", 10, _Comm(2))

@@ -417,6 +417,9 @@ def whole_particle_partition(partition: str, n_particles: int, comm) -> bool:
         raise ValueError(f"partition '{partition}' unknown; use one of {PARTITIONS}")
     if comm.size == 1 or partition == "graph":
         return False
+    if partition == "particles" and n_particles < comm.size:
+        raise InputFileError(f"partition 'particles' needs a particle per rank ({n_particles} particles, "
+                             f"{comm.size} ranks); use fewer ranks or partition 'graph'")
     return partition == "particles" or n_particles >= PARTICLES_PER_RANK_AUTO * comm.size
 
 
