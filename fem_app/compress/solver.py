@@ -338,7 +338,7 @@ class NewtonSolver:
                 break
             # the projections' fixed point converges linearly: a pass that started this close
             # to equilibrium leaves the next one less to do than the tolerance asks
-            if self.passes > 1 and hist[0] <= getattr(self.problem.cfg, "contact_pass_rtol", 0.0) * hists[0][0]:
+            if self.passes > 1 and hist[0] <= pass_rtol * hists[0][0]:
                 break
             results = [c.research(self.problem) for c in refiners]
             again = any(a for a, _ in results)

@@ -261,8 +261,7 @@ class LoadedMesh:
 
     def particle_of_tag(self, tags: np.ndarray) -> np.ndarray:
         """Particle ids of region tags (core or shell)."""
-        t = np.asarray(tags, np.int64)
-        return t if self.shell_offset is None else np.where(t > self.shell_offset, t - self.shell_offset, t)
+        return _particle_of_tag(tags, self.shell_offset)
 
     def owned_cells_per_tag(self) -> dict[int, int]:
         """Global number of cells of every cell tag, counting each cell once (owned cells only)."""
