@@ -6,7 +6,7 @@ and prints wall and CPU time, time steps, the jamming fraction with its uncertai
 change under the halved rate. One core: run with NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1.
 
     .venv/bin/python bench/bench_precompact.py [--count 500] [--frictions 1 0.1 0] [--seeds 1] [--out DIR]
-        [--box LX LY LZ] [--shape sphere] [--no-rate-check]
+        [--box LX LY LZ] [--shape sphere] [--no-rate-check] [--side-wall-friction MU_S]
 """
 
 from __future__ import annotations
@@ -30,6 +30,8 @@ def main() -> None:
     ap.add_argument("--box", type=float, nargs=3, default=None, help="default 1 1 2 (up to 1000 particles)")
     ap.add_argument("--no-rate-check", action="store_true")
     ap.add_argument("--shape", default="ellipsoid")
+    ap.add_argument("--side-wall-friction", type=float, default=None,
+                    help="side-wall friction (default: the particle friction; the jamming sweep uses 0)")
     ap.add_argument("--out", type=Path, default=Path("/tmp/bench_precompact"))
     args = ap.parse_args()
     box = tuple(args.box) if args.box else (1.0, 1.0, 2.0) if args.count <= 1000 else (2.0, 2.0, args.count / 1000)
@@ -44,9 +46,10 @@ def main() -> None:
 
 def run(args, packing, mu: float, seed: int) -> None:
     """One compaction (with the rate check unless disabled); prints one JSON line."""
-    cfg = PrecompactConfig(friction=mu, side_wall_friction=mu, plate_friction=mu,
+    side = mu if args.side_wall_friction is None else args.side_wall_friction
+    cfg = PrecompactConfig(friction=mu, side_wall_friction=side, plate_friction=mu,
                            rate_check=not args.no_rate_check, frames_every=0)
-    d = args.out / f"{args.shape}_{args.count}_mu{mu:g}_seed{seed}"
+    d = args.out / f"{args.shape}_{args.count}_mu{mu:g}_side{side:g}_seed{seed}"
     cpu = time.process_time()
     s = run_precompact(packing, cfg, d, progress=False)
     cpu = time.process_time() - cpu
@@ -58,7 +61,7 @@ def run(args, packing, mu: float, seed: int) -> None:
                               "stop_reason", "jamming_variants", "backbone_volume_fraction")}
     # CPU time of this process (both compactions; numba kernels compiled by the first call): on the shared
     # machine wall time also counts the other developers' jobs
-    line.update(friction=mu, rate_check=rc, shape=args.shape, seed=seed, cpu_time_s=cpu,
+    line.update(friction=mu, side_wall_friction=side, rate_check=rc, shape=args.shape, seed=seed, cpu_time_s=cpu,
                 cpu_ms_per_step=1e3 * cpu / max(1, s["steps"] + (rc["steps"] if rc else 0)))
     print(json.dumps(line), flush=True)
 

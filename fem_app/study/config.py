@@ -39,7 +39,7 @@ class StudyConfig:
     output: str = "study"
     von_mises_at: tuple[float, ...] = (0.60, 0.65, 0.70)
     von_mises_statistic: Literal["p99", "max"] = "p99"
-    curve_step: float = 0.0025
+    curve_step: float = 0.0  # 0: the runs' own volume fractions (no resampling); > 0: an even grid
     runner: str = ""  # "module:function" of a replacement for fem_app.pipeline.run; "" = the pipeline
     retry_failed: bool = False
     stages: Literal["all", "precompact"] = "all"
@@ -59,7 +59,7 @@ class StudyConfig:
                 "give at least one seed, all distinct")
         require(all(x >= 0 for x in self.seeds), f"{s}.seeds", f"seeds must be >= 0, got {list(self.seeds)}")
         require(all(0 < v < 1 for v in self.von_mises_at), f"{s}.von_mises_at", "volume fractions must lie in (0, 1)")
-        require(0 < self.curve_step < 0.1, f"{s}.curve_step", "must lie in (0, 0.1)")
+        require(0 <= self.curve_step < 0.1, f"{s}.curve_step", "must lie in [0, 0.1) (0: the runs' own points)")
         require(not self.runner or ":" in self.runner, f"{s}.runner", "must be 'module:function' (or empty: the pipeline)")
         require(bool(self.output.strip()), f"{s}.output", "must be a directory name")
         if self.stages == "all":

@@ -113,10 +113,13 @@ class Curve:
 
 
 def average_curve(shape: str, friction: float, runs: list[tuple[np.ndarray, ...]],
-                  step: float = 0.0025) -> Curve:
+                  step: float = 0.0) -> Curve:
     """Seed average of runs given as (volume fraction, normalised pressure, p99 von Mises / E, max von Mises / E).
 
-    The grid spans the volume fractions every run covers, with spacing ``step``
+    The grid spans the volume fractions every run covers. With ``step`` = 0 (the default) it is
+    the union of the runs' own volume fractions in that range, so a single run's curve is its
+    history without resampling (past jamming the pressure rises by orders of magnitude within a
+    few load steps, which a fixed grid would smooth over); with ``step`` > 0 it is evenly spaced
     (both ends included).
     """
     if not runs:
@@ -129,9 +132,14 @@ def average_curve(shape: str, friction: float, runs: list[tuple[np.ndarray, ...]
     hi = min(r[0][-1] for r in ordered)
     if not hi > lo:
         raise InfeasibleError(f"the runs of {shape}, f = {friction:g} share no volume-fraction range; rerun them")
-    grid = lo + step * np.arange(int(math.floor((hi - lo) / step + 1e-9)) + 1)
-    if grid[-1] < hi - 1e-12:
-        grid = np.append(grid, hi)
+    if step > 0:
+        grid = lo + step * np.arange(int(math.floor((hi - lo) / step + 1e-9)) + 1)
+        if grid[-1] < hi - 1e-12:
+            grid = np.append(grid, hi)
+    else:
+        points = np.concatenate([r[0] for r in ordered])
+        grid = np.unique(points[(points >= lo) & (points <= hi)])
+        grid = grid[np.concatenate(([True], np.diff(grid) > 1e-12 * max(1.0, hi)))]  # repeated fractions once
     P = np.mean([np.interp(grid, r[0], r[1]) for r in ordered], axis=0)
     S = np.mean([np.interp(grid, r[0], r[2]) for r in ordered], axis=0)
     M = np.mean([np.interp(grid, r[0], r[3]) for r in ordered], axis=0)
