@@ -2,7 +2,9 @@
 
 Verbs (each a thin shell over :mod:`fem_app.study`):
 
-* ``sweep CONFIG.toml``: run the missing runs of the [study] sweep, then analyse them;
+* ``sweep CONFIG.toml``: run the missing runs of the [study] sweep, then analyse them
+  (``--shard K/N``: only the K-th of N shares of the runs, no analysis);
+* ``merge RESULTS_DIR``: after every share: the index and analysis of the whole sweep;
 * ``report RESULTS_DIR``: analyse a study results directory and write the HTML report;
 * ``jamming RUN_DIR|history.csv``: the jamming fraction of one run;
 * ``design --pressure "100 kg/cm^2" --friction 0.1 --curves RESULTS_DIR``: the section-4.2 check;
@@ -20,8 +22,9 @@ from pathlib import Path
 
 from ..errors import ConfigError
 
-# Exit status of 'study sweep': every planned run done / some failed / none done.
-SWEEP_ALL_DONE, SWEEP_SOME_FAILED, SWEEP_NONE_DONE = 0, 3, 4
+# Exit status of 'study sweep' and 'study merge': every planned run done / some failed / none done;
+# of 'study merge' also: some runs not finished by any share, nothing written.
+SWEEP_ALL_DONE, SWEEP_SOME_FAILED, SWEEP_NONE_DONE, MERGE_INCOMPLETE = 0, 3, 4, 5
 
 
 def add_parser(sub) -> None:
@@ -37,7 +40,25 @@ def add_parser(sub) -> None:
     s.add_argument("config", type=Path, help="TOML file with the run tables and a [study] table")
     s.add_argument("-o", "--output", type=Path, help="results directory (default: study.output of the config)")
     s.add_argument("--dry-run", action="store_true", help="list the runs and their status, run nothing")
+    s.add_argument("--shard", metavar="K/N",
+                   help="run only the K-th of N disjoint shares of the runs (1 <= K <= N), e.g. one Slurm array "
+                        "task each; writes index-K-of-N.csv and no analysis: 'study merge' the shares when all "
+                        "are done")
     s.set_defaults(func=run_sweep)
+
+    m = verbs.add_parser("merge", help="merge the shares of a sharded sweep (--shard K/N) and analyse the whole",
+                         description="Build index.csv, runs.csv, settings.csv and curves.csv of the whole sweep "
+                                     "from the run directories and index-K-of-N.csv files of its shares, as an "
+                                     "unsharded sweep would have; every run not done is named on one line.",
+                         epilog=f"Exit status: {SWEEP_ALL_DONE} when every run is done, {SWEEP_SOME_FAILED} when "
+                                f"some failed (or, with --partial, are missing), {SWEEP_NONE_DONE} when none is "
+                                f"done, {MERGE_INCOMPLETE} when some runs are not finished by any share (nothing "
+                                "written), 2 for an input error.")
+    m.add_argument("results", type=Path, help="study results directory the shares wrote into")
+    m.add_argument("--config", type=Path, help="the sweep's TOML file (default: the study.json the shares saved)")
+    m.add_argument("--partial", action="store_true",
+                   help="write the tables even though some runs are missing (they are listed and left out)")
+    m.set_defaults(func=run_merge)
 
     r = verbs.add_parser("report", help="analyse a study results directory and write an HTML report")
     r.add_argument("results", type=Path, help="study results directory (with index.csv)")
@@ -144,22 +165,25 @@ def _runner(spec: str):
 
 def run_sweep(args: argparse.Namespace) -> int:
     from ..config import to_mapping
-    from ..fileio import json_text, write_text_atomic
-    from ..study.sweep import analyse, check_tables, plan, read_index, run_status, run_sweep as sweep
+    from ..fileio import check_output_dir, json_text, write_text_atomic
+    from ..study.sweep import Shard, check_shard, check_tables, plan, read_index, run_status, run_sweep as sweep
 
-    from ..fileio import check_output_dir
-
+    shard = Shard.parse(args.shard) if args.shard is not None else None
     cfg, data = _study_config(args.config)
     results = args.output or (args.config.parent / cfg.output)
     check_output_dir(results, "study results directory", inputs=(args.config,))
     check_tables(data, cfg)
+    settings = plan(cfg)
+    if shard is not None:
+        check_shard(shard, settings)
+        settings = shard.select(settings)
     comm = _comm()
     rank0 = comm is None or comm.rank == 0
     if args.dry_run:
         if not rank0:
             return 0
-        index = read_index(results)
-        for s in plan(cfg):
+        index = read_index(results, shard.index_name if shard else "index.csv")
+        for s in settings:
             state = run_status(results / "runs" / s.name, s.fem)
             if state == "missing" and index.get(s.name, {}).get("status") == "failed":
                 state = "failed"
@@ -170,33 +194,99 @@ def run_sweep(args: argparse.Namespace) -> int:
     _check_sweep_config(results, base)
     if rank0:
         results.mkdir(parents=True, exist_ok=True)
+        # every share writes the same two files (atomically: shares on other nodes may do it at the same time)
         write_text_atomic(results / "study.json", json_text(to_mapping(cfg)))
         write_text_atomic(results / SWEEP_CONFIG, json_text(base))
-    index = sweep(data, cfg, results, runner, comm=comm)
+    index = sweep(data, cfg, results, runner, comm=comm, shard=shard)
+    if shard is not None:
+        return _share_done(results, shard, settings, index) if rank0 else _exit_status(settings, index)[0]
+    return _finish(results, cfg, index, "sweep") if rank0 else _exit_status(settings, index)[0]
+
+
+def _exit_status(settings, index) -> tuple[int, list[str], list[str]]:
+    """(exit status, done runs, runs not done) of ``settings`` by their ``index`` rows."""
     from ..study.sweep import is_done
 
-    settings = plan(cfg)
-    planned = [s.name for s in settings]
     done = [s.name for s in settings if is_done(index.get(s.name, {}).get("status", ""), s.fem)]
-    failed = [n for n in planned if n not in done]
-    code = SWEEP_ALL_DONE if not failed else (SWEEP_SOME_FAILED if done else SWEEP_NONE_DONE)
-    if rank0:
-        a = analyse(results, cfg)
-        print(f"sweep: {len(a.runs)} runs analysed, {len(failed)} failed -> {results}/settings.csv, runs.csv, curves.csv")
-        if cfg.stages == "precompact":  # Fig. 8 from the DEM jamming fractions
-            from ..study.plots import jamming_figure
+    rest = [s.name for s in settings if s.name not in done]
+    return (SWEEP_ALL_DONE if not rest else (SWEEP_SOME_FAILED if done else SWEEP_NONE_DONE)), done, rest
 
-            fig = jamming_figure(a, results / "fig8_jamming_friction.png")
-            print(f"  jamming fractions from the DEM (precompact/summary.json of each run); "
-                  f"{sum(s['fem_runs'] for s in a.settings)} FEM runs{'; ' + str(fig) if fig else ''}")
-        for s in a.settings:
-            print(f"  {s['shape']:9s} f = {s['friction']:<5g} jamming {s['jamming_mean']:.4f} "
-                  f"(sd {s['jamming_sd']:.2g} over {s['jammed_runs']} of {s['runs']} runs)")
-        if failed:
-            print(f"fem-app: sweep: {len(done)} of {len(planned)} runs done, {len(failed)} failed ("
-                  f"{', '.join(failed[:3])}{', ...' if len(failed) > 3 else ''}); see {results / 'index.csv'}",
-                  file=sys.stderr)
+
+def _share_done(results: Path, shard, settings, index) -> int:
+    """The closing lines of a share (rank 0): no analysis, which needs every share."""
+    code, done, failed = _exit_status(settings, index)
+    print(f"share {shard.label}: {len(done)} of {len(settings)} runs done -> {results / shard.index_name}; when "
+          f"every share is done: fem-app study merge {results}")
+    if failed:
+        print(f"fem-app: share {shard.label}: {len(failed)} of {len(settings)} runs failed ("
+              f"{', '.join(failed[:3])}{', ...' if len(failed) > 3 else ''}); see {results / shard.index_name}",
+              file=sys.stderr)
     return code
+
+
+def _finish(results: Path, cfg, index, verb: str) -> int:
+    """Analyse a whole sweep's results (rank 0): runs.csv, settings.csv, curves.csv (and Fig. 8 for a
+    DEM sweep), the per-setting lines; the exit status of the sweep."""
+    from ..study.sweep import analyse, plan
+
+    settings = plan(cfg)
+    code, done, failed = _exit_status(settings, index)
+    word = "failed" if verb == "sweep" else "not done"  # a partial merge also leaves out missing runs
+    a = analyse(results, cfg)
+    print(f"{verb}: {len(a.runs)} runs analysed, {len(failed)} {word} -> {results}/settings.csv, runs.csv, "
+          "curves.csv")
+    if cfg.stages == "precompact":  # Fig. 8 from the DEM jamming fractions
+        from ..study.plots import jamming_figure
+
+        fig = jamming_figure(a, results / "fig8_jamming_friction.png")
+        print(f"  jamming fractions from the DEM (precompact/summary.json of each run); "
+              f"{sum(s['fem_runs'] for s in a.settings)} FEM runs{'; ' + str(fig) if fig else ''}")
+    for s in a.settings:
+        print(f"  {s['shape']:9s} f = {s['friction']:<5g} jamming {s['jamming_mean']:.4f} "
+              f"(sd {s['jamming_sd']:.2g} over {s['jammed_runs']} of {s['runs']} runs)")
+    if failed:
+        print(f"fem-app: {verb}: {len(done)} of {len(settings)} runs done, {len(failed)} {word} ("
+              f"{', '.join(failed[:3])}{', ...' if len(failed) > 3 else ''}); see {results / 'index.csv'}",
+              file=sys.stderr)
+    return code
+
+
+def run_merge(args: argparse.Namespace) -> int:
+    """``study merge``: index.csv of the whole sweep from its shares, then the sweep's analysis."""
+    from ..errors import InputFileError
+    from ..fileio import check_output_dir, json_text
+    from ..study.sweep import INDEX, merge_shares, share_indexes, write_index
+
+    results = args.results
+    if not results.is_dir():
+        raise InputFileError(f"results directory '{results}' not found; give the directory the shares wrote into "
+                             "(study.output of the config, or their -o)")
+    check_output_dir(results, "study results directory")
+    if args.config is not None:
+        cfg, data = _study_config(args.config)
+        _check_sweep_config(results, json.loads(json_text({k: v for k, v in data.items() if k != "study"})))
+    elif (results / "study.json").exists():
+        cfg = _saved_config(results)
+    else:
+        raise InputFileError(f"'{results}' holds no study.json (a sweep or share writes it when it starts); run "
+                             "the shares first, or give --config")
+    if not share_indexes(results) and not (results / INDEX).exists():
+        raise InputFileError(f"'{results}' holds no index-K-of-N.csv and no index.csv: no share has run there; "
+                             "run 'fem-app study sweep CONFIG --shard K/N' first")
+    comm = _comm()
+    if comm is not None and comm.rank != 0:
+        return 0
+    merged = merge_shares(cfg, results)
+    for name, why in merged.failed:
+        print(f"fem-app: merge: failed: {name}: {why}", file=sys.stderr)
+    for name, why in merged.missing:
+        print(f"fem-app: merge: missing: {name}: {why}", file=sys.stderr)
+    if merged.missing and not args.partial:
+        print(f"fem-app: merge: {len(merged.missing)} of {len(merged.index)} runs not finished by any share; nothing "
+              "written: run their shares again (they resume), or give --partial", file=sys.stderr)
+        return MERGE_INCOMPLETE
+    write_index(results, merged.index)
+    return _finish(results, cfg, merged.index, "merge")
 
 
 SWEEP_CONFIG = "sweep_config.json"  # the run tables a study was started with

@@ -3,6 +3,7 @@
 Layout of a study results directory::
 
     index.csv      one row per run: name, shape, friction, seed, stages, status, directory, message, wall_time_s
+    index-K-of-N.csv  the same, for the runs of share K of N only (``--shard K/N``; see :class:`Shard`)
     runs/<name>/   the run's own outputs (history.csv, summary.json, fields.xdmf, ...)
     runs.csv       per run: jamming fraction (onset of load transmission), its uncertainty, the protocol (first
                    volume fraction, median step), the plate-pressure onset, the coordination cross-check, and
@@ -29,6 +30,13 @@ says ``completed`` (or ``stopped`` at the minimum load step, when its history is
 run when its ``precompact/summary.json`` says ``completed``;
 done runs are skipped, so an interrupted sweep continues where it stopped, and a run
 directory with a partial history is handed to the runner with ``resume=True``.
+
+Sharding: the runs are independent, so the sweep can be split into N disjoint shares
+(:class:`Shard`) run at the same time on different machines over a shared filesystem; share K
+runs only its runs and writes only its own index, ``index-K-of-N.csv``, never the shared
+``index.csv`` or the analysis tables. :func:`merge_shares` then builds ``index.csv`` from the
+run directories and the share indexes, in the order of the plan, so that :func:`analyse`
+gives the tables an unsharded sweep would have given.
 """
 
 from __future__ import annotations
@@ -38,6 +46,7 @@ import csv
 import dataclasses
 import io
 import math
+import re
 import time
 from pathlib import Path
 from typing import Any, Callable, Mapping
@@ -81,6 +90,74 @@ def plan(cfg: StudyConfig) -> list[RunSetting]:
             for s in cfg.shapes for f in cfg.frictions for seed in cfg.seeds]
 
 
+INDEX = "index.csv"
+_SHARE_INDEX = re.compile(r"index-(\d+)-of-(\d+)\.csv")
+
+
+@dataclasses.dataclass(frozen=True)
+class Shard:
+    """Share ``k`` of ``n`` (1 <= k <= n) of a sweep's runs.
+
+    The shares are disjoint and together hold every run. They are dealt round-robin from the
+    runs in a fixed order that does not depend on the order of the lists in the [study] table:
+    first the runs that get the FEM, then the DEM-only runs (``stages = "precompact"``), each
+    sorted by (shape, friction, seed). So every share gets the same number of runs to within
+    one, and of the FEM runs (which cost hours where a DEM run costs minutes) too; with seeds
+    innermost, consecutive runs differ in seed, so a share holds all frictions rather than a
+    block of them.
+    """
+
+    k: int
+    n: int
+
+    @classmethod
+    def parse(cls, text: str) -> "Shard":
+        """``"K/N"`` (ConfigError naming the problem otherwise)."""
+        from ..errors import ConfigError
+
+        m = re.fullmatch(r"\s*(\d+)\s*/\s*(\d+)\s*", text)
+        if not m:
+            raise ConfigError(f"--shard '{text}' is not K/N: give the share number K and the number of shares N, "
+                              "e.g. --shard 2/4")
+        k, n = int(m.group(1)), int(m.group(2))
+        if n < 1:
+            raise ConfigError(f"--shard {k}/{n}: the number of shares N must be >= 1, e.g. --shard 1/2")
+        if not 1 <= k <= n:
+            raise ConfigError(f"--shard {k}/{n}: the share number K must lie in 1..{n}")
+        return cls(k, n)
+
+    @property
+    def label(self) -> str:
+        return f"{self.k}/{self.n}"
+
+    @property
+    def index_name(self) -> str:
+        return f"index-{self.k}-of-{self.n}.csv"
+
+    def select(self, settings: list[RunSetting]) -> list[RunSetting]:
+        """The runs of this share, in the order of ``settings``."""
+        mine = {s.name for s in deal_order(settings)[self.k - 1::self.n]}
+        return [s for s in settings if s.name in mine]
+
+    def owner(self, setting: RunSetting, settings: list[RunSetting]) -> "Shard":
+        """The share of ``n`` that holds ``setting``."""
+        return Shard(deal_order(settings).index(setting) % self.n + 1, self.n)
+
+
+def deal_order(settings: list[RunSetting]) -> list[RunSetting]:
+    """The order the shares are dealt from (see :class:`Shard`)."""
+    return sorted(settings, key=lambda s: (not s.fem, s.shape, s.friction, s.seed))
+
+
+def check_shard(shard: Shard, settings: list[RunSetting]) -> None:
+    """A share count larger than the number of runs leaves shares empty: refuse it (ConfigError)."""
+    from ..errors import ConfigError
+
+    if shard.n > len(settings):
+        raise ConfigError(f"--shard {shard.label}: the sweep has {len(settings)} runs, fewer than {shard.n} shares; "
+                          f"give N <= {len(settings)} (e.g. --array=1-{len(settings)} in Slurm)")
+
+
 def check_tables(base: Mapping[str, Any], cfg: StudyConfig) -> None:
     """Run tables that cannot work with the sweep (ConfigError): the sweep sets the friction of
     every run through ``compress.friction`` (which [precompact] inherits) and the stages through
@@ -113,21 +190,31 @@ def setting_config(base: Mapping[str, Any], setting: RunSetting) -> dict:
     return cfg
 
 
-def read_index(results: Path) -> dict[str, dict]:
-    path = Path(results) / "index.csv"
+def read_index(results: Path, name: str = INDEX) -> dict[str, dict]:
+    path = Path(results) / name
     if not path.exists():
         return {}
     with open(path, newline="", encoding="utf-8") as f:
         return {r["name"]: r for r in csv.DictReader(f)}
 
 
-def write_index(results: Path, rows: Mapping[str, Mapping]) -> None:
+def write_index(results: Path, rows: Mapping[str, Mapping], name: str = INDEX) -> None:
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=INDEX_COLUMNS, lineterminator="\n", extrasaction="ignore")
     w.writeheader()
     for r in rows.values():
         w.writerow(r)
-    write_text_atomic(Path(results) / "index.csv", buf.getvalue())
+    write_text_atomic(Path(results) / name, buf.getvalue())
+
+
+def share_indexes(results: Path) -> list[tuple[Shard, Path]]:
+    """The ``index-K-of-N.csv`` files of a results directory, oldest first (by modification time)."""
+    found = []
+    for path in Path(results).glob("index-*-of-*.csv"):
+        m = _SHARE_INDEX.fullmatch(path.name)
+        if m and 1 <= int(m.group(1)) <= int(m.group(2)):
+            found.append((path.stat().st_mtime_ns, path.name, Shard(int(m.group(1)), int(m.group(2))), path))
+    return [(shard, path) for _t, _n, shard, path in sorted(found)]
 
 
 def precompact_status(directory: Path) -> str:
@@ -166,16 +253,33 @@ def _bcast(comm, value):
     return value if comm is None else comm.bcast(value, root=0)
 
 
+def _start_index(results: Path, shard: Shard | None, todo: list[RunSetting]) -> dict[str, dict]:
+    """The index rows a sweep starts from: ``index.csv``; for a share, the rows of its runs in
+    ``index.csv`` (a merge's) updated by its own ``index-K-of-N.csv``."""
+    index = read_index(results)
+    if shard is None:
+        return index
+    mine = {s.name for s in todo}
+    rows = {n: r for n, r in index.items() if n in mine}
+    rows.update({n: r for n, r in read_index(results, shard.index_name).items() if n in mine})
+    return rows
+
+
 def run_sweep(base: Mapping[str, Any], cfg: StudyConfig, results: Path, runner: Runner, comm=None,
-              log: Callable[[str], None] = print) -> dict[str, dict]:
-    """Run the runs of the sweep that are not done yet; returns the index rows."""
+              log: Callable[[str], None] = print, shard: Shard | None = None) -> dict[str, dict]:
+    """Run the runs of the sweep that are not done yet; returns the index rows.
+
+    With ``shard``: only the runs of that share, and the rows go to its ``index-K-of-N.csv``
+    (other shares may be writing theirs at the same time), not to ``index.csv``.
+    """
     results = Path(results)
     rank0 = comm is None or comm.rank == 0
     say = log if rank0 else (lambda _m: None)
     if rank0:
         results.mkdir(parents=True, exist_ok=True)
-    index = _bcast(comm, read_index(results) if rank0 else None)
-    todo = plan(cfg)
+    todo = plan(cfg) if shard is None else shard.select(plan(cfg))
+    index_name = INDEX if shard is None else shard.index_name
+    index = _bcast(comm, _start_index(results, shard, todo) if rank0 else None)
     for k, setting in enumerate(todo, 1):
         directory = results / "runs" / setting.name
         row = dict(index.get(setting.name, {}))
@@ -211,10 +315,61 @@ def run_sweep(base: Mapping[str, Any], cfg: StudyConfig, results: Path, runner: 
         index[setting.name] = row
         say(f"[{k}/{len(todo)}] {setting.name}: {status}{': ' + message if message else ''}")
         if rank0:
-            write_index(results, index)
+            write_index(results, index, index_name)
     if rank0:
-        write_index(results, index)
+        write_index(results, index, index_name)
     return index
+
+
+@dataclasses.dataclass(frozen=True)
+class Merge:
+    """What :func:`merge_shares` found: the rows of ``index.csv`` in the order of the plan, and the
+    runs not done: ``failed`` (a share ran them and they failed) and ``missing`` (no share has
+    finished them: not run yet, or interrupted), each as (name, one-line reason)."""
+
+    index: dict[str, dict]
+    failed: list[tuple[str, str]]
+    missing: list[tuple[str, str]]
+
+
+def merge_shares(cfg: StudyConfig, results: Path) -> Merge:
+    """The index of the whole sweep from its run directories and the shares' indexes.
+
+    A run's status is that of its directory (:func:`run_status`), as at the end of an
+    unsharded sweep; its message and wall time come from the most recently written index that
+    lists it (the share indexes, and an earlier ``index.csv``). A run not done is ``failed``
+    when that index says so, else ``missing`` (its status ``missing`` or ``partial``). Writes
+    nothing.
+    """
+    results = Path(results)
+    books = [(p.stat().st_mtime_ns, p.name) for _sh, p in share_indexes(results)]
+    if (results / INDEX).exists():
+        books.append(((results / INDEX).stat().st_mtime_ns, INDEX))
+    known: dict[str, dict] = {}
+    for _t, name in sorted(books):  # oldest first: the newest row of a run wins
+        known.update(read_index(results, name))
+    counts = {sh.n for sh, _p in share_indexes(results)}
+    dealt = Shard(1, counts.pop()) if len(counts) == 1 else None  # the shares' N, when only one was used
+    settings = plan(cfg)
+    index, failed, missing = {}, [], []
+    for setting in settings:
+        directory = results / "runs" / setting.name
+        row = dict(known.get(setting.name, {}))
+        row.update(name=setting.name, shape=setting.shape, friction=repr(setting.friction), seed=setting.seed,
+                   stages=setting.stages, directory=str(Path("runs") / setting.name))
+        status = run_status(directory, setting.fem)
+        if is_done(status, setting.fem):
+            if row.get("status") != status:
+                row.update(status=status, message="")
+        elif row.get("status") == "failed" and row.get("stages", setting.stages) == setting.stages:
+            failed.append((setting.name, row.get("message", "") or "failed"))
+        else:
+            what = "not run yet" if status == "missing" else f"interrupted (run status '{status}')"
+            where = f"; it is in share {dealt.owner(setting, settings).label}" if dealt else ""
+            missing.append((setting.name, what + where))
+            row.update(status=status, message=what, wall_time_s=row.get("wall_time_s", ""))
+        index[setting.name] = row
+    return Merge(index, failed, missing)
 
 
 def _table(rows: list[dict], columns: list[str]) -> str:
