@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 from pathlib import Path
 
 import pytest
@@ -35,7 +36,7 @@ def _index_without_times(path: Path) -> list[dict]:
     return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in _csv(path)]
 
 
-FAIL = {"name": "sphere-f0.5-s2"}
+FAIL = {"name": os.environ.get("FEM_APP_TEST_FAIL_RUN", "")}  # a subprocess's runner reads it from the environment
 CALLS: list[tuple[str, bool]] = []
 
 
