@@ -11,6 +11,7 @@ share run again resumes its unfinished runs.
 from __future__ import annotations
 
 import csv
+import itertools
 import math
 import os
 from pathlib import Path
@@ -80,11 +81,14 @@ def test_shares_are_disjoint_complete_and_balanced(cfg):
         sizes = [len(share) for share in shares]
         fem = [sum(s.fem for s in share) for share in shares]
         assert max(sizes) - min(sizes) <= 1 and max(fem) - min(fem) <= 1       # balanced, FEM runs too
+        for fem, f in itertools.product((True, False), cfg.frictions):  # balanced in friction, in each group
+            group = [sum(s.fem == fem and s.friction == f for s in share) for share in shares]
+            assert max(group) - min(group) <= 1, (n, fem, f, group)
+            if n <= sum(group):  # fewer shares than runs of that friction: every share gets some
+                assert min(group) >= 1
         for k, share in enumerate(shares, 1):
             assert [s for s in settings if s in share] == share               # in the order of the plan
             assert all(Shard(1, n).owner(s, settings) == Shard(k, n) for s in share)
-            if n <= len(cfg.seeds):  # few shares: each holds every friction, not a block of them
-                assert {s.friction for s in share} == set(cfg.frictions)
 
 
 def test_shares_do_not_depend_on_the_order_of_the_study_lists():

@@ -100,11 +100,11 @@ class Shard:
 
     The shares are disjoint and together hold every run. They are dealt round-robin from the
     runs in a fixed order that does not depend on the order of the lists in the [study] table:
-    first the runs that get the FEM, then the DEM-only runs (``stages = "precompact"``), each
-    sorted by (shape, friction, seed). So every share gets the same number of runs to within
-    one, and of the FEM runs (which cost hours where a DEM run costs minutes) too; with seeds
-    innermost, consecutive runs differ in seed, so a share holds all frictions rather than a
-    block of them.
+    first the runs that get the FEM (hours each where a DEM run takes minutes), then the DEM-only
+    runs (``stages = "precompact"``), each sorted by (friction, shape, seed). Dealing a block of
+    m consecutive runs round-robin gives every share floor(m/n) or ceil(m/n) of them, so every
+    share gets the same number of runs to within one, of FEM runs too, and of the runs of each
+    friction (whose cost depends on it) within each of the two groups.
     """
 
     k: int
@@ -146,7 +146,7 @@ class Shard:
 
 def deal_order(settings: list[RunSetting]) -> list[RunSetting]:
     """The order the shares are dealt from (see :class:`Shard`)."""
-    return sorted(settings, key=lambda s: (not s.fem, s.shape, s.friction, s.seed))
+    return sorted(settings, key=lambda s: (not s.fem, s.friction, s.shape, s.seed))
 
 
 def check_shard(shard: Shard, settings: list[RunSetting]) -> None:
@@ -455,7 +455,8 @@ def analyse(results: Path, cfg: StudyConfig, write: bool = True) -> Analysis:
     results = Path(results)
     index = read_index(results)
     if not index:
-        raise FemAppError(f"'{results}' holds no index.csv; run 'fem-app study sweep' first (or give a study results directory)")
+        raise FemAppError(f"'{results}' holds no index.csv; run 'fem-app study sweep' first, or 'fem-app study merge' "
+                          "after the shares of a sharded sweep (or give a study results directory)")
     run_rows, histories, groups = [], {}, {}
     stat = cfg.von_mises_statistic
     dem = cfg.stages == "precompact"
