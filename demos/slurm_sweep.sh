@@ -35,9 +35,13 @@ fem=${FEM_APP:-fem-app}
 
 if [[ -n ${FEM_APP_MERGE:-} ]]; then
     # the dependent job: the tables of the whole sweep from its shares, then the HTML report
-    "$fem" study merge "$results" --config "$config" || [ $? -eq 3 ]  # 3: some runs failed, the rest is merged
+    status=0
+    "$fem" study merge "$results" --config "$config" || status=$?
+    if [[ $status -ne 0 && $status -ne 3 ]]; then  # 3: some runs failed, the others are merged
+        exit "$status"                             # 5: runs no share finished, nothing merged
+    fi
     "$fem" study report "$results"
-    exit 0
+    exit "$status"
 fi
 
 if [[ -z ${SLURM_ARRAY_TASK_ID:-} ]]; then

@@ -201,7 +201,8 @@ def test_merge_names_every_missing_run_and_writes_nothing(tmp_path, capsys, monk
     err = capsys.readouterr().err.splitlines()
     missing = [line for line in err if line.startswith("fem-app: merge: missing: ")]
     assert len(missing) == 8 and len(err) == 9  # one line per run not done, and the verdict
-    assert f"fem-app: merge: missing: {other[0].name}: interrupted (run status 'partial'); it is in share 1/3" in err
+    assert f"fem-app: merge: missing: {other[0].name}: unfinished (run status 'partial': interrupted, or still " \
+        "running); it is in share 1/3" in err
     assert all(("share 1/3" in line) != ("share 3/3" in line) for line in missing)
     assert "8 of 12 runs not finished by any share; nothing written" in err[-1]
     assert sorted(p.name for p in out.iterdir()) == before  # no index.csv, no tables

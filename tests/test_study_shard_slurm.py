@@ -100,22 +100,34 @@ def test_the_job_array_and_merge_give_the_unsharded_tables(tmp_path, monkeypatch
     wrap = next(a for a in merge if a.startswith("--wrap="))[len("--wrap="):]
     assert shlex.split(wrap) == ["env", "FEM_APP_MERGE=1", "bash", str(SCRIPT), str(cfg), str(results)]
     assert not results.exists()  # nothing runs on the login node
-    # 2. Slurm runs the array tasks, here all at the same time
-    tasks = [subprocess.Popen(["bash", str(SCRIPT), str(cfg), str(results)], cwd=tmp_path, stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True,
-                              env=_env(tmp_path, SLURM_ARRAY_TASK_ID=str(k), SLURM_ARRAY_TASK_COUNT="3",
-                                       SLURM_NTASKS="2", FEM_APP_SHARES="3", FEM_APP_TEST_FAIL_RUN=failing))
-             for k in (1, 2, 3)]
-    outs = [t.communicate(timeout=300) for t in tasks]
     owner = Shard(1, 3).owner(next(s for s in SYNTHETIC_PLAN if s.name == failing), SYNTHETIC_PLAN).k
-    assert [t.returncode for t in tasks] == [3 if k == owner else 0 for k in (1, 2, 3)], [o[1] for o in outs]
-    assert f"1 of 4 runs failed ({failing})" in outs[owner - 1][1]
+    late = owner % 3 + 1  # a share that has not run when the merge job first starts
+
+    def array_tasks(ks):
+        tasks = [subprocess.Popen(["bash", str(SCRIPT), str(cfg), str(results)], cwd=tmp_path, text=True,
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                  env=_env(tmp_path, SLURM_ARRAY_TASK_ID=str(k), SLURM_ARRAY_TASK_COUNT="3",
+                                           SLURM_NTASKS="2", FEM_APP_SHARES="3", FEM_APP_TEST_FAIL_RUN=failing))
+                 for k in ks]
+        outs = [t.communicate(timeout=300) for t in tasks]
+        assert [t.returncode for t in tasks] == [3 if k == owner else 0 for k in ks], [o[1] for o in outs]
+        return dict(zip(ks, outs))
+
+    # 2. Slurm runs the array tasks, here two at the same time; the third one has not run yet ...
+    outs = array_tasks([k for k in (1, 2, 3) if k != late])
+    assert f"1 of 4 runs failed ({failing})" in outs[owner][1]
+    early = subprocess.run(["bash", "-c", wrap], cwd=tmp_path, env=_env(tmp_path), capture_output=True, text=True)
+    assert early.returncode == 5 and not (results / "report").exists() and not (results / "index.csv").exists()
+    missing = [line for line in early.stderr.splitlines() if line.startswith("fem-app: merge: missing: ")]
+    assert len(missing) == 4 and all(line.endswith(f"not run yet; it is in share {late}/3") for line in missing)
+    # ... and then it does (a resubmitted task)
+    array_tasks([late])
     runs = sorted(c for c in _calls(tmp_path) if c[0] == "mpirun")
     assert runs == [["mpirun", "-n", "2", str(FEM_APP), "study", "sweep", str(cfg), "-o", str(results),
                      "--shard", f"{k}/3"] for k in (1, 2, 3)]
     # 3. the dependent job: merge and report
     job = subprocess.run(["bash", "-c", wrap], cwd=tmp_path, env=_env(tmp_path), capture_output=True, text=True)
-    assert job.returncode == 0, job.stderr
+    assert job.returncode == 3, job.stderr  # the merge's status: some runs failed; the report is written
     assert "merge: 11 runs analysed, 1 not done" in job.stdout and (results / "report" / "report.html").is_file()
     assert f"fem-app: merge: failed: {failing}: " in job.stderr
     # the same sweep unsharded

@@ -364,7 +364,8 @@ def merge_shares(cfg: StudyConfig, results: Path) -> Merge:
         elif row.get("status") == "failed" and row.get("stages", setting.stages) == setting.stages:
             failed.append((setting.name, row.get("message", "") or "failed"))
         else:
-            what = "not run yet" if status == "missing" else f"interrupted (run status '{status}')"
+            what = "not run yet" if status == "missing" else \
+                f"unfinished (run status '{status}': interrupted, or still running)"
             where = f"; it is in share {dealt.owner(setting, settings).label}" if dealt else ""
             missing.append((setting.name, what + where))
             row.update(status=status, message=what, wall_time_s=row.get("wall_time_s", ""))
