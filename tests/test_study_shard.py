@@ -20,7 +20,7 @@ import pytest
 
 from fem_app.cli.main import main
 from fem_app.study.config import StudyConfig
-from fem_app.study.sweep import Shard, deal_order, plan
+from fem_app.study.sweep import Shard, deal_order, plan, share_of
 from test_study_sweep_precompact import TABLES
 from test_study_synthetic import synthetic_history, write_run
 
@@ -88,7 +88,7 @@ def test_shares_are_disjoint_complete_and_balanced(cfg):
                 assert min(group) >= 1
         for k, share in enumerate(shares, 1):
             assert [s for s in settings if s in share] == share               # in the order of the plan
-            assert all(Shard(1, n).owner(s, settings) == Shard(k, n) for s in share)
+            assert all(share_of(s, settings, n) == Shard(k, n) for s in share)
 
 
 def test_shares_do_not_depend_on_the_order_of_the_study_lists():
@@ -249,7 +249,7 @@ def test_a_failed_run_of_a_share_is_skipped_unless_retried(tmp_path, capsys, mon
     cfg = tmp_path / "sweep.toml"
     cfg.write_text(SYNTHETIC)
     out = tmp_path / "s"
-    k = Shard(1, 2).owner(next(s for s in SYNTHETIC_PLAN if s.name == FAIL["name"]), SYNTHETIC_PLAN).k
+    k = share_of(next(s for s in SYNTHETIC_PLAN if s.name == FAIL["name"]), SYNTHETIC_PLAN, 2).k
     assert main(["study", "sweep", str(cfg), "-o", str(out), "--shard", f"{k}/2"]) == 3
     err = capsys.readouterr().err
     assert f"fem-app: share {k}/2: 1 of 6 runs failed (sphere-f0.5-s2)" in err and len(err.splitlines()) == 1

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 from fem_app.cli.main import main
-from fem_app.study.sweep import Shard
+from fem_app.study.sweep import share_of
 from test_study_shard import FAIL, SYNTHETIC, SYNTHETIC_PLAN, TABLES_OUT, _index_without_times
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -100,7 +100,7 @@ def test_the_job_array_and_merge_give_the_unsharded_tables(tmp_path, monkeypatch
     wrap = next(a for a in merge if a.startswith("--wrap="))[len("--wrap="):]
     assert shlex.split(wrap) == ["env", "FEM_APP_MERGE=1", "bash", str(SCRIPT), str(cfg), str(results)]
     assert not results.exists()  # nothing runs on the login node
-    owner = Shard(1, 3).owner(next(s for s in SYNTHETIC_PLAN if s.name == failing), SYNTHETIC_PLAN).k
+    owner = share_of(next(s for s in SYNTHETIC_PLAN if s.name == failing), SYNTHETIC_PLAN, 3).k
     late = owner % 3 + 1  # a share that has not run when the merge job first starts
 
     def array_tasks(ks):

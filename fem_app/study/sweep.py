@@ -139,14 +139,15 @@ class Shard:
         mine = {s.name for s in deal_order(settings)[self.k - 1::self.n]}
         return [s for s in settings if s.name in mine]
 
-    def owner(self, setting: RunSetting, settings: list[RunSetting]) -> "Shard":
-        """The share of ``n`` that holds ``setting``."""
-        return Shard(deal_order(settings).index(setting) % self.n + 1, self.n)
-
 
 def deal_order(settings: list[RunSetting]) -> list[RunSetting]:
     """The order the shares are dealt from (see :class:`Shard`)."""
     return sorted(settings, key=lambda s: (not s.fem, s.friction, s.shape, s.seed))
+
+
+def share_of(setting: RunSetting, settings: list[RunSetting], n: int) -> Shard:
+    """The one of ``n`` shares of ``settings`` that holds ``setting``."""
+    return Shard(deal_order(settings).index(setting) % n + 1, n)
 
 
 def check_shard(shard: Shard, settings: list[RunSetting]) -> None:
@@ -349,7 +350,7 @@ def merge_shares(cfg: StudyConfig, results: Path) -> Merge:
     for _t, name in sorted(books):  # oldest first: the newest row of a run wins
         known.update(read_index(results, name))
     counts = {sh.n for sh, _p in share_indexes(results)}
-    dealt = Shard(1, counts.pop()) if len(counts) == 1 else None  # the shares' N, when only one was used
+    n = counts.pop() if len(counts) == 1 else None  # the shares' N, when only one was used
     settings = plan(cfg)
     index, failed, missing = {}, [], []
     for setting in settings:
@@ -366,7 +367,7 @@ def merge_shares(cfg: StudyConfig, results: Path) -> Merge:
         else:
             what = "not run yet" if status == "missing" else \
                 f"unfinished (run status '{status}': interrupted, or still running)"
-            where = f"; it is in share {dealt.owner(setting, settings).label}" if dealt else ""
+            where = f"; it is in share {share_of(setting, settings, n).label}" if n else ""
             missing.append((setting.name, what + where))
             row.update(status=status, message=what, wall_time_s=row.get("wall_time_s", ""))
         index[setting.name] = row
