@@ -25,3 +25,19 @@ def test_study_flags_say_which_units_they_take(capsys):
     assert "with its unit (Pa, kPa, MPa, GPa, psi, bar, atm, kg/cm^2" in text and "dimensionless" in text
     assert "with its unit" in _help(capsys, "study", "calibrate")
     assert "length unit of the run" in _help(capsys, "study", "jamming")
+
+
+@pytest.mark.parametrize("argv, names", [
+    (["precompact", "--protocol", "cubic", "p.csv", "-o", "x"], ("precompact", "--protocol", "'cubic'")),
+    (["precompact", "--minimiser", "newton", "p.csv", "-o", "x"], ("precompact", "--minimiser", "'newton'")),
+    (["study", "design", "--pressure", "1 MPa"], ("study design", "--friction", "--curves")),
+    (["pack", "--count"], ("pack", "--count")),
+    (["bogus"], ("'bogus'", "pack")),
+])
+def test_bad_arguments_are_one_line_errors_without_usage(capsys, argv, names):
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.startswith("fem-app: error: ") and captured.err.count("\n") == 1
+    assert "usage:" not in captured.err and all(n in captured.err for n in names)

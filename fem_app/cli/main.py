@@ -21,8 +21,18 @@ from ._guard import run_guarded
 SUBCOMMANDS = ("pack", "afm", "precompact", "mesh", "compress", "run", "study")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with the house error format: one line ``fem-app: error: ...``, exit 2, no usage
+    dump (sub-parsers inherit the class)."""
+
+    def error(self, message: str) -> None:
+        where = self.prog.removeprefix("fem-app").strip()
+        sys.stderr.write(f"fem-app: error: {where + ': ' if where else ''}{message}; see '{self.prog} --help'\n")
+        sys.exit(2)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="fem-app",
         description="Compression of packed particle beds: pack -> mesh -> compress -> study.",
     )
