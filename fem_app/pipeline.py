@@ -198,9 +198,13 @@ def _pack_stage(cfg, directory: Path, resume: bool, comm, say):
     return packing, False
 
 
-def _precompact_stage(cfg, packing, directory: Path, resume: bool, comm, say):
-    """precompact/ (DEM compaction of the packing, rank 0): the hand-over packing on every rank."""
+def _precompact_stage(cfg, packing, directory: Path, resume: bool, comm, say, progress: bool):
+    """precompact/ (DEM compaction of the packing, rank 0): the hand-over packing on every rank.
+
+    On resume a completed DEM is skipped and an interrupted one continues from its checkpoint
+    (the DEM of a large bed takes minutes to tens of minutes); its progress goes to stderr."""
     from .pack.packing import read_packing
+    from .precompact.outputs import CHECKPOINT
     from .precompact.runner import run_precompact
 
     out = directory / "precompact"
@@ -208,7 +212,10 @@ def _precompact_stage(cfg, packing, directory: Path, resume: bool, comm, say):
     if resume and comm.bcast(summary_status(out) == "completed" if comm.rank == 0 else None, root=0):
         say("precompact: precompact/summary.json says completed, skipped")
         return read_packing(out / "packing.csv"), True
-    summary = comm.bcast(on_root(comm, lambda: run_precompact(packing, cfg, out, progress=False,
+    partial = resume and comm.bcast((out / CHECKPOINT).is_file() if comm.rank == 0 else None, root=0)
+    if partial:
+        say(f"precompact: continuing from precompact/{CHECKPOINT}")
+    summary = comm.bcast(on_root(comm, lambda: run_precompact(packing, cfg, out, resume=partial, progress=progress,
                                                               source="packing.csv")), root=0)
     say(f"precompact: jamming volume fraction {summary['jamming_volume_fraction']:.4f} +- "
         f"{summary['jamming_uncertainty']:.4f}, hand-over {summary['handover_volume_fraction']:.4f} "
@@ -282,7 +289,8 @@ def run(config: Mapping[str, Any], directory: Path, resume: bool = False, comm=N
     stages["pack"] = {"skipped": skipped, "wall_time_s": time.perf_counter() - t}
     if cfg.precompact is not None:
         t = time.perf_counter()
-        packing, skipped = _precompact_stage(cfg.precompact, packing, directory, resume and skipped, comm, say)
+        packing, skipped = _precompact_stage(cfg.precompact, packing, directory, resume and skipped, comm, say,
+                                              cfg.run.progress)
         stages["precompact"] = {"skipped": skipped, "wall_time_s": time.perf_counter() - t}
         stages["pack"]["skipped"] = stages["pack"]["skipped"] and skipped  # a new hand-over invalidates the mesh
         if cfg.run.stop_after == "precompact":  # DEM only: the precompact summary is the result

@@ -63,3 +63,30 @@ def test_run_with_precompact_loads_bed_from_first_step(tmp_path):
     assert main(["run", str(cfg), "-o", str(out), "-q", "--resume"]) == 0
     run = json.loads((out / "run.json").read_text())
     assert all(v["skipped"] for v in run["stages"].values())
+
+
+def test_run_resumes_an_interrupted_dem_from_its_checkpoint(tmp_path, monkeypatch, capsys):
+    import fem_app.precompact.runner as runner
+    real, saved = runner.save_checkpoint, []
+
+    def interrupt(path, *args, **kw):  # the first checkpoint is written, then Ctrl-C
+        real(path, *args, **kw)
+        saved.append(path)
+        raise KeyboardInterrupt
+
+    cfg = tmp_path / "pc.toml"
+    cfg.write_text(CONFIG.replace("frames_every = 0", "frames_every = 0\ncheckpoint_seconds = 0.2")
+                   .replace("plate_travel = 0.012\nsteps = 3", "plate_travel = 0.004\nsteps = 1"))
+    out = tmp_path / "out"
+    monkeypatch.setattr(runner, "save_checkpoint", interrupt)
+    assert main(["run", str(cfg), "-o", str(out)]) == 130
+    assert saved and (out / "precompact" / "checkpoint.npz").is_file()
+    assert not (out / "precompact" / "summary.json").exists() and not (out / "mesh.msh").exists()
+    monkeypatch.setattr(runner, "save_checkpoint", real)
+    capsys.readouterr()
+    assert main(["run", str(cfg), "-o", str(out), "--resume"]) == 0
+    err = capsys.readouterr().err
+    assert "continuing from precompact/checkpoint.npz" in err
+    pre = json.loads((out / "precompact" / "summary.json").read_text())
+    assert pre["status"] == "completed" and not (out / "precompact" / "checkpoint.npz").exists()
+    assert read_rows(out / "history.csv")[-1]["plate_force"] > 0.0
