@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from mpi4py import MPI
 
-from fem_app.compress.config import CompressConfig
+from fem_app.compress.config import CompressConfig, resolve_auto
 from fem_app.formats.history import read_rows
 from fem_app.compress.problem import CompressionProblem
 from fem_app.compress.runner import run_compression
@@ -47,7 +47,7 @@ def hertz(levels, travel=0.002, R=0.1, E=1e3, nu=0.3):
         k = np.sqrt(2.0) ** -level
         t0 = time.perf_counter()
         msh, ct, ft = simple_meshes.graded_sphere(COMM, [0.5, 0.5, R], R, 0.04 * k, 0.008 * k, 0.02)
-        cfg = CompressConfig(youngs_modulus=E, poisson_ratio=nu, plate_travel=travel, steps=2)
+        cfg = resolve_auto(CompressConfig(youngs_modulus=E, poisson_ratio=nu, plate_travel=travel, steps=2), bed=False)
         problem = CompressionProblem(msh, ct, ft, [1.0, 1.0, 2 * R], cfg)
         solver = NewtonSolver(problem)
         state, its = StepState(dt=0.5), 0

@@ -15,7 +15,7 @@ import time
 import numpy as np
 from mpi4py import MPI
 
-from fem_app.compress.config import CompressConfig
+from fem_app.compress.config import CompressConfig, resolve_auto
 from fem_app.compress.problem import CompressionProblem
 from fem_app.compress.solver import NewtonSolver
 from fem_app.compress.stepping import StepState, advance
@@ -32,7 +32,7 @@ def main(levels):
         t0 = time.perf_counter()
         k = np.sqrt(2.0) ** -level
         msh, ct, ft = simple_meshes.graded_sphere(MPI.COMM_WORLD, [0.5, 0.5, R], R, 0.04 * k, 0.008 * k, 0.02)
-        cfg = CompressConfig(youngs_modulus=E, poisson_ratio=NU, plate_travel=TRAVEL, steps=2)
+        cfg = resolve_auto(CompressConfig(youngs_modulus=E, poisson_ratio=NU, plate_travel=TRAVEL, steps=2), bed=False)
         problem = CompressionProblem(msh, ct, ft, [1.0, 1.0, 2 * R], cfg)
         solver = NewtonSolver(problem)
         state = StepState(dt=0.5)

@@ -15,7 +15,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from support import simple_meshes
-from fem_app.compress.config import CompressConfig
+from fem_app.compress.config import CompressConfig, resolve_auto
 from fem_app.compress.problem import CompressionProblem
 from fem_app.compress.solver import NewtonSolver
 from fem_app.compress.stepping import StepState, advance
@@ -58,7 +58,8 @@ def block():
 
 def build(block, with_spring):
     msh, ct, ft = block
-    problem = CompressionProblem(msh, ct, ft, [1.0, 1.0, 1.0], CompressConfig(plate_travel=TRAVEL, steps=2))
+    problem = CompressionProblem(msh, ct, ft, [1.0, 1.0, 1.0],
+                                 resolve_auto(CompressConfig(plate_travel=TRAVEL, steps=2), bed=False))
     x = problem.V.tabulate_dof_coordinates()
     bottom = np.flatnonzero(np.isclose(x[:, 2], 0.0))
     top = np.flatnonzero(np.isclose(x[:, 2], 1.0))

@@ -11,7 +11,7 @@ import pytest
 from mpi4py import MPI
 
 from support import simple_meshes
-from fem_app.compress.config import CompressConfig
+from fem_app.compress.config import CompressConfig, resolve_auto
 from fem_app.compress.problem import CompressionProblem
 from fem_app.compress.solver import NewtonSolver
 from fem_app.compress.stepping import StepState, advance
@@ -26,9 +26,9 @@ def block():
 
 def make_problem(block, shear, **kw):
     msh, ct, ft = block
-    cfg = CompressConfig(
+    cfg = resolve_auto(CompressConfig(
         plate_travel=0.01, plate_shear=(shear, 0.0), friction=F_BOTTOM, plate_friction=10.0, steps=2, **kw
-    )
+    ), bed=False)
     problem = CompressionProblem(msh, ct, ft, [1.0, 1.0, 0.5], cfg)
     return problem, NewtonSolver(problem)
 

@@ -16,7 +16,7 @@ import pytest
 from mpi4py import MPI
 
 from support import simple_meshes
-from fem_app.compress.config import CompressConfig
+from fem_app.compress.config import CompressConfig, resolve_auto
 from fem_app.compress.problem import CompressionProblem
 from fem_app.compress.solver import NewtonSolver
 from fem_app.compress.stepping import StepState, advance
@@ -32,7 +32,7 @@ def squeeze(level):
     """Plate forces at total approach TRAVEL/2 and TRAVEL; element sizes shrink by sqrt(2) per level."""
     k = np.sqrt(2.0) ** -level
     msh, ct, ft = simple_meshes.graded_sphere(MPI.COMM_WORLD, [0.5, 0.5, R], R, 0.04 * k, 0.008 * k, 0.02)
-    cfg = CompressConfig(youngs_modulus=E, poisson_ratio=NU, plate_travel=TRAVEL, steps=2)
+    cfg = resolve_auto(CompressConfig(youngs_modulus=E, poisson_ratio=NU, plate_travel=TRAVEL, steps=2), bed=False)
     problem = CompressionProblem(msh, ct, ft, [1.0, 1.0, 2 * R], cfg)
     solver = NewtonSolver(problem)
     state, forces = StepState(dt=0.5), {}

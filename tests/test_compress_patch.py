@@ -13,7 +13,7 @@ from mpi4py import MPI
 from scipy.optimize import brentq
 
 from support import simple_meshes
-from fem_app.compress.config import CompressConfig
+from fem_app.compress.config import CompressConfig, resolve_auto
 from fem_app.compress.materials import lame
 from fem_app.compress.problem import CompressionProblem
 from fem_app.compress.solver import NewtonSolver
@@ -43,7 +43,8 @@ def block():
 
 def compress(block, law, travel=0.2, steps=3, **kw):
     msh, ct, ft = block
-    cfg = CompressConfig(material=law, youngs_modulus=E, poisson_ratio=NU, plate_travel=travel, steps=steps, **kw)
+    cfg = resolve_auto(CompressConfig(material=law, youngs_modulus=E, poisson_ratio=NU, plate_travel=travel,
+                                      steps=steps, **kw), bed=False)
     problem = CompressionProblem(msh, ct, ft, [1.0, 1.0, H], cfg)
     solver = NewtonSolver(problem)
     state = StepState(dt=1.0 / steps)
@@ -98,7 +99,8 @@ def test_moduli_per_region_core_and_shell():
     msh, ct, ft = simple_meshes.blocks(
         MPI.COMM_WORLD, [[0.1, 0.25, 0.0], [0.6, 0.25, 0.0]], [[0.3, 0.5, H], [0.3, 0.5, H]], 0.25
     )
-    cfg = CompressConfig(youngs_modulus=E, poisson_ratio=NU, shell_youngs_modulus=3 * E, plate_travel=0.1, steps=2)
+    cfg = resolve_auto(CompressConfig(youngs_modulus=E, poisson_ratio=NU, shell_youngs_modulus=3 * E, plate_travel=0.1,
+                                      steps=2), bed=False)
     problem = CompressionProblem(msh, ct, ft, [1.0, 1.0, H], cfg, shell_offset=1)
     solver = NewtonSolver(problem)
     state = StepState(dt=0.5)

@@ -7,7 +7,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from support import simple_meshes
-from fem_app.compress.config import CompressConfig
+from fem_app.compress.config import CompressConfig, resolve_auto
 from fem_app.compress.problem import CompressionProblem
 from fem_app.compress.solver import NewtonSolver
 from fem_app.compress.stepping import StepState, advance
@@ -34,7 +34,7 @@ def _reasons(solver, norms):
 
 
 def test_stagnation_stops_a_cycling_newton(block):
-    problem = CompressionProblem(*block, BOX, CompressConfig(plate_travel=0.1, snes_stagnation=8))
+    problem = CompressionProblem(*block, BOX, resolve_auto(CompressConfig(plate_travel=0.1, snes_stagnation=8), bed=False))
     solver = NewtonSolver(problem)
     try:
         cycling = [1.0, 0.1, 0.02] + [3e-3, 2e-3] * 6  # two contact states visited in turn
@@ -59,7 +59,7 @@ def test_stagnation_stops_a_cycling_newton(block):
 
 def test_regularisation_scales_with_the_inverse_step(block):
     """c is a viscosity in load time: reg_scale = boost / (steps dt); a nominal step has 1."""
-    cfg = CompressConfig(plate_travel=0.05, steps=4, max_step=0.25)
+    cfg = resolve_auto(CompressConfig(plate_travel=0.05, steps=4, max_step=0.25), bed=False)
     problem = CompressionProblem(*block, BOX, cfg)
     solver = NewtonSolver(problem)
     try:
@@ -73,13 +73,15 @@ def test_regularisation_scales_with_the_inverse_step(block):
 
 
 def test_line_search_reaches_petsc_and_is_checked():
-    """``line_search`` sets SNES's line search (l2 by default); other values are refused by name."""
+    """``line_search`` sets SNES's line search (auto: l2 for single bodies, bt for beds); other
+    values are refused by name."""
     from fem_app.compress.solver import default_petsc_options
     from fem_app.config import from_mapping
     from fem_app.errors import ConfigError
 
-    assert default_petsc_options(CompressConfig())["snes_linesearch_type"] == "l2"
+    assert default_petsc_options(resolve_auto(CompressConfig(), bed=False))["snes_linesearch_type"] == "l2"
+    assert default_petsc_options(resolve_auto(CompressConfig(), bed=True))["snes_linesearch_type"] == "bt"
     cfg = from_mapping(CompressConfig, {"line_search": "bt"}, "compress")
-    assert default_petsc_options(cfg)["snes_linesearch_type"] == "bt"
-    with pytest.raises(ConfigError, match=r"'compress.line_search': expected one of 'l2', 'bt', 'basic'"):
+    assert default_petsc_options(resolve_auto(cfg, bed=False))["snes_linesearch_type"] == "bt"
+    with pytest.raises(ConfigError, match=r"'compress.line_search': expected one of 'auto', 'l2', 'bt', 'basic'"):
         from_mapping(CompressConfig, {"line_search": "cp"}, "compress")

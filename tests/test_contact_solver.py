@@ -8,7 +8,7 @@ and the particle-particle normal force agree (equilibrium through the contact).
 import numpy as np
 from mpi4py import MPI
 
-from fem_app.compress.config import CompressConfig
+from fem_app.compress.config import CompressConfig, resolve_auto
 from fem_app.compress.runner import build_particle_contact
 from support.contact_meshes import box_body, join_bodies, place
 from fem_app.compress.problem import CompressionProblem
@@ -20,6 +20,9 @@ def test_blocks_between_plates_through_the_solver_hook():
     msh, ct, ft = join_bodies(MPI.COMM_WORLD, [place(b, (0.5, 0.5, 0.0)), place(b, (0.5, 0.5, 1.0))])
     cfg = CompressConfig(youngs_modulus=1e3, poisson_ratio=0.3, plate_travel=0.02, friction=0.0,
                          side_wall_friction=0.0, linear_solver="mumps")
+    # single-body solver settings, as before the bed defaults: each pass is solved to the SNES
+    # tolerance, which the residual test below asks for (the bed values stop passes at 1e-2 R0)
+    cfg = resolve_auto(cfg, bed=False)
     problem = CompressionProblem(msh, ct, ft, (2.0, 2.0, 2.0), cfg)
     pc = build_particle_contact(problem, cfg, friction=0.3)
     solver = NewtonSolver(problem, [pc])

@@ -14,7 +14,7 @@ import pytest
 from mpi4py import MPI
 from scipy.spatial import ConvexHull
 
-from fem_app.compress.config import CompressConfig
+from fem_app.compress.config import CompressConfig, resolve_auto
 from fem_app.formats.history import read_rows
 from fem_app.compress.runner import run_compression
 from fem_app.mesh.config import MeshConfig
@@ -140,7 +140,8 @@ def test_current_true_volume_is_exact_for_the_mesh_own_deformation(tmp_path):
     p = lattice_packing(2, seed=5)
     mesh_packing(p, tmp_path / "two.msh", MeshConfig(true_volume=False), COMM)  # inscribed: V_mesh != V_true
     L = load_mesh(tmp_path / "two.msh", COMM)
-    prob = CompressionProblem(L.mesh, L.cell_tags, L.facet_tags, L.box, CompressConfig(plate_travel=0.0),
+    prob = CompressionProblem(L.mesh, L.cell_tags, L.facet_tags, L.box,
+                              resolve_auto(CompressConfig(plate_travel=0.0), bed=False),
                               particle_volume=sum(L.true_volumes.values()))
     vol = TrueVolume(prob, L.true_volumes)
     true = ellipsoid_volume(p.axes)
@@ -222,7 +223,8 @@ def test_true_volume_under_mpi_equals_serial(shared_dir, partition):
     out = shared_dir / f"tv{partition}.msh"
     mesh_packing(p, out, MeshConfig(true_volume=False), comm)
     L = load_mesh(out, comm, partition=partition)
-    prob = CompressionProblem(L.mesh, L.cell_tags, L.facet_tags, L.box, CompressConfig(plate_travel=0.0),
+    prob = CompressionProblem(L.mesh, L.cell_tags, L.facet_tags, L.box,
+                              resolve_auto(CompressConfig(plate_travel=0.0), bed=False),
                               particle_volume=sum(L.true_volumes.values()))
     vol = TrueVolume(prob, L.true_volumes)
     true = ellipsoid_volume(p.axes)

@@ -21,7 +21,7 @@ import pytest
 from mpi4py import MPI
 
 from support import simple_meshes
-from fem_app.compress.config import CompressConfig
+from fem_app.compress.config import CompressConfig, resolve_auto
 from fem_app.compress.problem import CompressionProblem
 from fem_app.compress.solver import NewtonSolver
 from fem_app.compress.stepping import StepState, advance
@@ -33,7 +33,7 @@ R, E, NU, TRAVEL = 0.1, 1000.0, 0.3, 0.002
 def squeezed_statistics(level: int) -> dict[str, float]:
     k = np.sqrt(2.0) ** -level
     msh, ct, ft = simple_meshes.graded_sphere(MPI.COMM_WORLD, [0.5, 0.5, R], R, 0.04 * k, 0.008 * k, 0.02)
-    cfg = CompressConfig(youngs_modulus=E, poisson_ratio=NU, plate_travel=TRAVEL, steps=2)
+    cfg = resolve_auto(CompressConfig(youngs_modulus=E, poisson_ratio=NU, plate_travel=TRAVEL, steps=2), bed=False)
     problem = CompressionProblem(msh, ct, ft, [1.0, 1.0, 2 * R], cfg)
     solver = NewtonSolver(problem)
     state = StepState(dt=0.5)

@@ -51,7 +51,7 @@ HELP = {
     "easy_iterations": "a step needing at most this many Newton iterations is easy",
     "linear_solver": "auto (particles with particle contact, else gamg), gamg (Krylov + AMG with rigid-body modes), mumps (direct LU) or particles (GMRES, per-particle two-level preconditioner)",
     "factor_reuse": "with mumps: keep an LU factorisation over Newton iterations as GMRES preconditioner",
-    "line_search": "SNES line search: l2, bt (backtracking; 10x fewer failed, cycling Newton solves on the 50-particle benchmark bed) or basic",
+    "line_search": "SNES line search: auto, l2, bt (backtracking; 10x fewer failed, cycling Newton solves on the 50-particle benchmark bed) or basic",
     "snes_rtol": "Newton relative residual tolerance",
     "snes_atol": "Newton absolute residual tolerance, in units of E L^2",
     "snes_max_it": "Newton iterations before the step is cut",
@@ -84,8 +84,21 @@ def add_parser(sub) -> None:
     p.add_argument("--overwrite", action="store_true",
                    help="replace the run in DIR (by default an existing run or a non-empty DIR is refused)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress on the terminal (the log is still written)")
-    add_config_flags(p, _config_class(), HELP, {"plate_shear": ("SX", "SY"), "petsc_options": "OPTION"})
+    add_config_flags(p, _config_class(), _helps_with_auto(), {"plate_shear": ("SX", "SY"), "petsc_options": "OPTION"})
     p.set_defaults(func=run)
+
+
+def _helps_with_auto() -> dict[str, str]:
+    """HELP with the two values of every "auto" key (docs/compress.md, "Defaults")."""
+    from ..compress.config import AUTO_VALUES
+
+    helps = dict(HELP)
+    for key, (single, bed) in AUTO_VALUES.items():
+        if "auto (" in helps[key]:
+            continue  # the help explains auto itself
+        helps[key] += f" [auto: {bed:g} with particle contact, else {single:g}]" if not isinstance(single, str) \
+            else f" (auto: {bed} with particle contact, else {single})"
+    return helps
 
 
 def _config_class():

@@ -123,10 +123,17 @@ def check_resume_config(outdir, cfg) -> None:
     from ..config import to_mapping
     from ..errors import ConfigError
 
+    from .config import AUTO_VALUES, is_auto
+
     old = stored_config(outdir)
     if old is None:
         return
-    diff = config_differences(old, json.loads(json.dumps(to_mapping(cfg))))
+    new = json.loads(json.dumps(to_mapping(cfg)))
+    # "auto" keys of cfg: the checkpoint holds the values the run resolved them to from the mesh;
+    # run_compression resolves them again from the same mesh and compares those (checkpoint.load)
+    auto = {k for k in AUTO_VALUES if is_auto(cfg, k)}
+    diff = config_differences({k: v for k, v in old.items() if k not in auto},
+                              {k: v for k, v in new.items() if k not in auto})
     if diff:
         more = f" (and {len(diff) - 1} more)" if len(diff) > 1 else ""
         raise ConfigError(

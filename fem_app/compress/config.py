@@ -3,6 +3,12 @@
 Every field is a TOML key of ``[compress]``; command-line flags of
 ``fem-app compress`` override them one to one (see :mod:`fem_app.cli.compress`).
 Defaults follow Table 3 of the paper (E = 1e3) with nu = 0.3.
+
+The keys of :data:`AUTO_VALUES` (stabilisation, load stepping, contact passes, Newton) default
+to "auto" (``None``, or ``"auto"`` for the string keys): :func:`resolve_auto` makes them concrete
+for the problem at hand, one set of values for beds (particle contact on) and one for single
+bodies (docs/compress.md, "Defaults"). A run records the resolved values (summary.json,
+checkpoint).
 """
 
 from __future__ import annotations
@@ -38,25 +44,25 @@ class CompressConfig:
     particle_friction: float | None = None  # default: friction
     particle_gamma0: float | None = None  # Nitsche gamma0 of particle pairs (default: nitsche_gamma0)
     contact_margin: float = 0.5  # search radius in cell diameters
-    contact_max_passes: int = 8  # outer search/solve passes per load step
+    contact_max_passes: int | None = None  # outer search/solve passes per load step (None: auto)
     contact_search_tol: float = 1.0e-3  # projections settled when they move less than this x min cell size
-    contact_pass_rtol: float = 1.0e-4  # stop passes once a pass starts below this x the step's first residual
-    contact_pass_iterations: int = 0  # Newton iterations per pass after the first at most (0: no limit)
+    contact_pass_rtol: float | None = None  # stop passes once a pass starts below this x the step's first residual
+    contact_pass_iterations: int | None = None  # Newton iterations per pass after the first at most (0: no limit)
     # floating-body stabilisation: drag c (u - w), c = alpha E / L^2 (docs/stabilisation.md)
-    regularisation: float = 1.0e-4  # alpha
+    regularisation: float | None = None  # alpha (None: auto, 1e-2 for beds, 1e-4 for single bodies)
     stabilisation_passes: int = 8  # anchors of the drag per load step at most (proximal-point passes; 1: w = u_prev)
     stabilisation_tol: float = 1.0e-3  # passes stop at net drag <= this x max(plate, bottom force)
     # load stepping (fractions of the total plate motion)
-    steps: int = 20
+    steps: int | None = None  # initial number of steps (None: auto)
     min_step: float = 1.0e-4
-    max_step: float = 0.2
-    grow_factor: float = 1.5
-    easy_iterations: int = 5
+    max_step: float | None = None  # (None: auto)
+    grow_factor: float | None = None  # (None: auto)
+    easy_iterations: int | None = None  # (None: auto)
     # nonlinear / linear solver
     linear_solver: Literal["auto", "gamg", "mumps", "particles"] = "auto"  # auto: particles for beds, else gamg
     factor_reuse: bool = False  # mumps/LU: keep a factorisation over Newton iterations (GMRES on it)
-    line_search: Literal["l2", "bt", "basic"] = "l2"  # SNES line search (bt: beds of many particles, docs/compress.md)
-    snes_rtol: float = 1.0e-9
+    line_search: Literal["auto", "l2", "bt", "basic"] = "auto"  # SNES line search (auto: bt for beds, else l2)
+    snes_rtol: float | None = None  # (None: auto)
     snes_atol: float = 1.0e-10
     snes_max_it: int = 25
     snes_stagnation: int = 8  # give up when this many iterations did not halve the best residual (0: never)
@@ -94,21 +100,24 @@ class CompressConfig:
         if self.particle_gamma0 is not None:
             require(self.particle_gamma0 > 0, f"{s}.particle_gamma0", "must be > 0")
         require(self.contact_margin > 0, f"{s}.contact_margin", "must be > 0")
-        require(self.contact_max_passes >= 1, f"{s}.contact_max_passes", "must be >= 1")
+        # keys left "auto" (None) are checked once resolved: resolve_auto gives valid values
+        require(self.contact_max_passes is None or self.contact_max_passes >= 1, f"{s}.contact_max_passes", "must be >= 1")
         require(self.contact_search_tol > 0, f"{s}.contact_search_tol", "must be > 0")
-        require(self.contact_pass_iterations >= 0, f"{s}.contact_pass_iterations", "must be >= 0 (0: no limit)")
-        require(self.contact_pass_rtol >= 0, f"{s}.contact_pass_rtol", "must be >= 0 (0: only the search decides)")
-        require(self.regularisation >= 0, f"{s}.regularisation", "must be >= 0")
+        require(self.contact_pass_iterations is None or self.contact_pass_iterations >= 0, f"{s}.contact_pass_iterations", "must be >= 0 (0: no limit)")
+        require(self.contact_pass_rtol is None or self.contact_pass_rtol >= 0, f"{s}.contact_pass_rtol", "must be >= 0 (0: only the search decides)")
+        require(self.regularisation is None or self.regularisation >= 0, f"{s}.regularisation", "must be >= 0")
         require(self.stabilisation_passes >= 1, f"{s}.stabilisation_passes", "must be >= 1 (1: no re-centring)")
         require(self.stabilisation_tol > 0, f"{s}.stabilisation_tol", "must be > 0")
-        require(self.steps >= 1, f"{s}.steps", "must be >= 1")
-        require(0 < self.min_step <= self.max_step <= 1, f"{s}.min_step", "need 0 < min_step <= max_step <= 1")
-        require(self.grow_factor >= 1, f"{s}.grow_factor", "must be >= 1")
+        require(self.steps is None or self.steps >= 1, f"{s}.steps", "must be >= 1")
+        max_step = 1.0 if self.max_step is None else self.max_step
+        require(0 < self.min_step <= max_step <= 1, f"{s}.min_step", "need 0 < min_step <= max_step <= 1")
+        require(self.grow_factor is None or self.grow_factor >= 1, f"{s}.grow_factor", "must be >= 1")
+        require(self.easy_iterations is None or self.easy_iterations >= 0, f"{s}.easy_iterations", "must be >= 0")
         require(not self.factor_reuse or self.linear_solver == "mumps", f"{s}.factor_reuse",
                 "keeps LU factorisations: set linear_solver = \"mumps\" or factor_reuse = false")
         require(self.snes_max_it >= 1, f"{s}.snes_max_it", "must be >= 1")
         require(self.snes_stagnation >= 0, f"{s}.snes_stagnation", "must be >= 0 (0 disables the test)")
-        require(self.snes_rtol > 0, f"{s}.snes_rtol", "must be > 0")
+        require(self.snes_rtol is None or self.snes_rtol > 0, f"{s}.snes_rtol", "must be > 0")
         require(self.snes_atol > 0, f"{s}.snes_atol", "must be > 0")
         for opt in self.petsc_options:
             require(
@@ -128,3 +137,50 @@ class CompressConfig:
     def wall_friction(self) -> float:
         """Friction coefficient of the side walls x = 0, Lx, y = 0, Ly."""
         return self.friction if self.side_wall_friction is None else self.side_wall_friction
+
+
+# The values "auto" keys take (docs/compress.md, "Defaults"): (single body, bed). A bed is a run
+# with particle contact (on by default for more than one particle). The single-body values keep
+# the analytic single-body tests (patch, Hertz, von Mises convergence) on their paths; the bed
+# values are those of the benchmarks (bench/README.md): with the single-body ones a 24-particle
+# bed stops at min_step before jamming.
+AUTO_VALUES: dict[str, tuple] = {
+    "regularisation": (1.0e-4, 1.0e-2),  # alpha: Newton needs the drag while particles rearrange
+    "steps": (20, 40),  # nominal step 1/steps: the drag's scale s = (1 / steps) / dt (eq. S2)
+    "max_step": (0.2, 0.0125),  # beds: larger steps ended on another branch (+8 % force, 50 particles)
+    "grow_factor": (1.5, 2.0),
+    "easy_iterations": (5, 8),
+    "line_search": ("l2", "bt"),  # beds: bt, far fewer failed (cycling) Newton solves than l2
+    "linear_solver": ("gamg", "particles"),  # beds: per-particle two-level preconditioner
+    "contact_pass_rtol": (1.0e-4, 1.0e-2),
+    "contact_pass_iterations": (0, 1),  # beds: one Newton iteration per pass, then search again
+    "contact_max_passes": (8, 12),
+    "snes_rtol": (1.0e-9, 1.0e-8),
+}
+
+
+def is_auto(cfg: CompressConfig, key: str) -> bool:
+    """True when ``key`` of ``cfg`` is left to :func:`resolve_auto`."""
+    return getattr(cfg, key) in (None, "auto")
+
+
+def resolve_auto(cfg: CompressConfig, bed: bool) -> CompressConfig:
+    """``cfg`` with every "auto" key of :data:`AUTO_VALUES` made concrete: the bed value when
+    ``bed`` (the run has particle contact), else the single-body value. Explicit values stay."""
+    pick = 1 if bed else 0
+    values = {k: v[pick] for k, v in AUTO_VALUES.items() if is_auto(cfg, k)}
+    if not values:
+        return cfg
+    resolved = dataclasses.replace(cfg, **values)
+    resolved.validate()  # e.g. a min_step above the resolved max_step
+    return resolved
+
+
+def require_resolved(cfg: CompressConfig) -> None:
+    """ValueError naming the keys of ``cfg`` still "auto" (a programming error: the problem, the
+    solver and the stepping read concrete values; :func:`resolve_auto` gives them)."""
+    left = [k for k in AUTO_VALUES if is_auto(cfg, k)]
+    if left:
+        raise ValueError(f"compress configuration has unresolved auto keys {', '.join(left)}: pass "
+                         "fem_app.compress.config.resolve_auto(cfg, bed=...)")
+

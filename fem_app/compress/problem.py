@@ -40,7 +40,7 @@ from mpi4py import MPI
 from .. import _dolfinx
 from ..errors import InfeasibleError, InputFileError
 from ..mesh.tags import particle_of_tag
-from .config import CompressConfig
+from .config import CompressConfig, require_resolved
 from .materials import Material, cauchy_stress, lame, von_mises
 from .contact.walls import container_planes, nitsche_plane_contact
 
@@ -73,12 +73,14 @@ class CompressionProblem:
 
     ``mesh, cell_tags, facet_tags, box`` are the mesh stage's objects (cell tag = particle
     id, shells id + ``shell_offset``); ``cfg`` is the configuration the forms are built
-    from (kept as ``cfg``, never replaced). The problem owns the PETSc vectors of its
+    from (kept as ``cfg``, never replaced; its "auto" keys resolved, :func:`~fem_app.compress.config.resolve_auto`).
+    The problem owns the PETSc vectors of its
     functions: whoever creates it destroys it, :meth:`destroy` or a ``with`` block.
     """
 
     def __init__(self, mesh, cell_tags, facet_tags, box, cfg: CompressConfig, shell_offset=None,
                  particle_volume: float | None = None):
+        require_resolved(cfg)
         self.mesh, self.cell_tags, self.facet_tags = mesh, cell_tags, facet_tags
         self.box = np.asarray(box, float).reshape(3)
         self.cfg = cfg

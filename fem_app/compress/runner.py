@@ -13,12 +13,14 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
 from dolfinx import fem
 from mpi4py import MPI
 
 from ..config import to_mapping
+from ..mesh.tags import particle_of_tag
 from . import checkpoint
-from .config import CompressConfig
+from .config import CompressConfig, resolve_auto
 from .outputs import RunOutputs, step_record, update_output_fields
 from .problem import CompressionProblem
 from .solver import NewtonSolver
@@ -61,8 +63,10 @@ def run_compression(
     Particle-particle contact (:mod:`fem_app.compress.contact`) is added when
     ``cfg.particle_contact`` is true, or when it is unset, the mesh holds more than one
     particle and no ``contributions`` are given; its friction is ``cfg.pair_friction``.
-    ``linear_solver = "auto"`` becomes ``particles`` with particle contact, else ``gamg``;
-    the summary and the checkpoint record that choice.
+    The "auto" keys of ``cfg`` (:data:`~fem_app.compress.config.AUTO_VALUES`, e.g.
+    ``linear_solver = "auto"``: ``particles`` with particle contact, else ``gamg``) take the bed
+    values with particle contact, else the single-body ones (:func:`~fem_app.compress.config.resolve_auto`);
+    the problem, the solver, the summary and the checkpoint see that resolved configuration.
 
     The wiring: the problem (forms, functions) and the solver (SNES, matrix) each own their
     PETSc objects and are destroyed on leaving their ``with`` blocks; the run's
@@ -70,12 +74,13 @@ def run_compression(
     """
     wall0 = time.perf_counter()
     particle_volume = None if true_volumes is None else float(sum(true_volumes.values()))
-    with CompressionProblem(mesh, cell_tags, facet_tags, box, cfg, shell_offset=shell_offset,
+    with_contact = uses_particle_contact(mesh, cell_tags, shell_offset, cfg, has_contributions=bool(contributions))
+    run_cfg = resolve_auto(cfg, bed=with_contact)
+    with CompressionProblem(mesh, cell_tags, facet_tags, box, run_cfg, shell_offset=shell_offset,
                             particle_volume=particle_volume) as problem:
         volumes = TrueVolume(problem, true_volumes)
-        resumed = checkpoint.load(outdir, problem, cfg) if resume else None  # before any output is touched
-        contact = _particle_contact(problem, cfg, has_contributions=bool(contributions))
-        run_cfg = resolve_linear_solver(cfg, particle_contact=contact is not None)
+        resumed = checkpoint.load(outdir, problem, run_cfg) if resume else None  # before any output is touched
+        contact = build_particle_contact(problem, run_cfg) if with_contact else None
         contributions = tuple(contributions) + (() if contact is None else (contact,))
         with NewtonSolver(problem, contributions, cfg=run_cfg) as solver:
             particle_pressure = (None if contact is None
@@ -94,7 +99,7 @@ class _Run:
 
     problem: CompressionProblem
     solver: NewtonSolver
-    cfg: CompressConfig  # linear_solver resolved
+    cfg: CompressConfig  # "auto" keys resolved (resolve_auto)
     outdir: Path
     out: RunOutputs
     volumes: TrueVolume
@@ -111,20 +116,18 @@ class _Run:
         checkpoint.save(self.outdir, self.problem, state, self.out.rows, self.cfg)
 
 
-def resolve_linear_solver(cfg: CompressConfig, particle_contact: bool) -> CompressConfig:
-    """The configuration with ``linear_solver = "auto"`` made concrete: the per-particle
-    preconditioner for beds with particle contact, GAMG for single bodies."""
-    if cfg.linear_solver != "auto":
-        return cfg
-    return dataclasses.replace(cfg, linear_solver="particles" if particle_contact else "gamg")
-
-
-def _particle_contact(problem, cfg: CompressConfig, has_contributions: bool):
-    """The run's ParticleContact (:func:`build_particle_contact`), or None without particle contact."""
-    use = cfg.particle_contact
-    if use is None:
-        use = len(problem.particle_ids) > 1 and not has_contributions
-    return build_particle_contact(problem, cfg) if use else None
+def uses_particle_contact(mesh, cell_tags, shell_offset, cfg: CompressConfig, has_contributions: bool) -> bool:
+    """Whether the run has particle contact: ``cfg.particle_contact``, or when it is unset, the
+    mesh holds more than one particle (cell tags, shells mapped to their cores; all ranks) and
+    no extra ``contributions`` are given. Known before the problem is built, so that the
+    "auto" keys (the regularisation among them) are resolved for it."""
+    if cfg.particle_contact is not None:
+        return cfg.particle_contact
+    if has_contributions:
+        return False
+    local = np.unique(particle_of_tag(cell_tags.values, shell_offset))
+    ids = np.unique(np.concatenate(mesh.comm.allgather(local[local >= 0])))
+    return len(ids) > 1
 
 
 def build_particle_contact(problem, cfg: CompressConfig, friction: float | None = None) -> ParticleContact:

@@ -29,7 +29,7 @@ from dolfinx.fem.petsc import assemble_matrix, assemble_vector, create_vector
 from petsc4py import PETSc
 
 from .. import _dolfinx
-from .config import CompressConfig
+from .config import CompressConfig, require_resolved
 
 _ids = itertools.count()
 REUSE_KSP_LIMIT = 25  # factor_reuse: factorise again after a linear solve needing more GMRES iterations
@@ -160,6 +160,7 @@ class NewtonSolver:
         self.contributions = list(contributions)
         # the solver and step-control settings: the run's (linear_solver resolved) or the problem's own
         self.cfg = cfg = problem.cfg if cfg is None else cfg
+        require_resolved(cfg)
         self.prefix = f"compress{next(_ids)}_"
         self.options = default_petsc_options(cfg) if options is None else options
         self.options["snes_atol"] = f"{cfg.snes_atol * cfg.youngs_modulus * problem.length_scale**2:g}"

@@ -37,9 +37,12 @@ def check_petsc_options(cfg, ranks: int) -> None:
     """ConfigError for serial-only solver options when running on more than one rank."""
     if ranks <= 1:
         return
+    from .config import resolve_auto
     from .solver import default_petsc_options
 
-    opts = default_petsc_options(cfg)
+    # only the preconditioner matters here: "auto" keys resolve to gamg or particles for the
+    # linear solver, neither a factorisation, so either set of auto values gives the same answer
+    opts = default_petsc_options(resolve_auto(cfg, bed=False))
     pc, package = opts.get("pc_type"), opts.get("pc_factor_mat_solver_type")
     user = user_options(cfg)
     if pc in SERIAL_FACTOR_PCS and (package in (None, "", "petsc") or pc in ("ilu", "icc")) and \

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from mpi4py import MPI
 
-from fem_app.compress.config import CompressConfig
+from fem_app.compress.config import CompressConfig, resolve_auto
 from fem_app.compress.runner import build_particle_contact
 from fem_app.compress.problem import CompressionProblem
 
@@ -79,6 +79,7 @@ def squeeze_two_spheres(comm, R=1.0, E=1.0e3, nu=0.3, travel=0.04, steps=4, h_bu
     cfg = CompressConfig(youngs_modulus=E, poisson_ratio=nu, plate_travel=travel,
                          friction=friction if plane_friction is None else plane_friction,
                          side_wall_friction=0.0, nitsche_gamma0=gamma0, regularisation=regularisation)
+    cfg = resolve_auto(cfg, bed=True)  # two particles in contact (this Newton reads no step or pass settings)
     problem = CompressionProblem(msh, ct, ft, (4 * R, 4 * R, 4 * R), cfg)
     pc = build_particle_contact(problem, cfg, friction=friction)
     pinned = _axis_dofs(problem.V, R) if pin_axis else ()
