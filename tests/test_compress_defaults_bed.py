@@ -1,6 +1,6 @@
 """A loosely packed bed compresses past jamming with the default settings only (issue 16).
 
-A few Table-2 ellipsoids (Yi, Wang & Sastry 2006) packed at volume fraction 0.5 in a 1 : 1 : 2
+Six Table-2 ellipsoids (Yi, Wang & Sastry 2006) packed at volume fraction 0.45 in a 1 : 1 : 2
 box, meshed coarsely (element size 0.8) and compressed with friction 0.1 to a final volume
 fraction past the bed's jamming, every other [compress] key left at its default (the "auto"
 keys resolve to the bed values, docs/compress.md "Defaults"). With the single-body values
@@ -31,9 +31,9 @@ from fem_app.pack.config import PackConfig
 from fem_app.pack.generate import generate_packing
 
 COMM = MPI.COMM_SELF
-COUNT, VF0, SEED = 8, 0.5, 1
-FINAL_VF = 0.62
-BALANCE_RTOL = 2e-3  # of the plate force; the passes stop at 1e-3 of the step's first residual
+COUNT, VF0, SEED = 6, 0.45, 1
+FINAL_VF = 0.60
+BALANCE_RTOL = 2e-4  # of the final plate force, at every step past jamming
 
 
 def box_for(count: int, vf: float) -> tuple[float, float, float]:
@@ -66,10 +66,13 @@ def test_bed_completes_with_the_bed_values_recorded(bed_run):
 
 
 def test_bed_ends_past_jamming_at_the_requested_fraction(bed_run):
-    _, h, _ = bed_run
+    summary, h, _ = bed_run
     plate, bottom = h["plate_force"], h["bottom_force"]
     assert plate[-1] > 0 and bottom[-1] >= 0.5 * plate[-1]
-    assert h["volume_fraction"][-1] == pytest.approx(FINAL_VF, abs=2e-3)
+    # final_volume_fraction: initial true particle volume / (Lx Ly H_final) (the history's
+    # volume_fraction holds the current, compressed, volume instead)
+    Lx, Ly, _ = summary["box"]
+    assert summary["initial_particle_volume"] / (Lx * Ly * h["plate_height"][-1]) == pytest.approx(FINAL_VF, rel=1e-6)
     # the load went through the bed before the end: jamming is not the last step only
     past = np.flatnonzero(bottom >= 0.5 * plate)
     past = past[plate[past] > 0]
@@ -77,9 +80,12 @@ def test_bed_ends_past_jamming_at_the_requested_fraction(bed_run):
 
 
 def test_force_balance_closes_past_jamming(bed_run):
-    """plate = bottom - f_s,z (eq. S6) at every step past jamming, to the pass tolerance."""
+    """plate = bottom - f_s,z (eq. S6) at every step past jamming, to the pass tolerance of the
+    bed values (passes stop near 1e-3 of a step's first residual, a fraction of the step's load
+    increment): 2e-4 of the final plate force at every such step, 1e-6 of it at the end."""
     _, h, _ = bed_run
     plate, bottom, drag = h["plate_force"], h["bottom_force"], h["stabilisation_force_z"]
     past = (plate > 0) & (bottom >= 0.5 * plate)
-    gap = np.abs(plate - (bottom - drag))[past]
-    assert np.all(gap <= BALANCE_RTOL * plate[past]), (gap / plate[past]).max()
+    gap = np.abs(plate - (bottom - drag))
+    assert gap[past].max() <= BALANCE_RTOL * plate[-1], gap[past].max() / plate[-1]
+    assert gap[-1] <= 1e-6 * plate[-1]
