@@ -22,7 +22,7 @@ import pytest
 from mpi4py import MPI
 
 from support import simple_meshes
-from fem_app.compress.config import CompressConfig
+from fem_app.compress.config import CompressConfig, resolve_auto
 from fem_app.formats.history import HISTORY_COLUMNS, read_rows
 from fem_app.compress.runner import run_compression
 
@@ -34,8 +34,12 @@ ALPHA = 1e-2
 
 
 def config(alpha, passes=8):
-    return CompressConfig(plate_travel=0.10, friction=0.1, side_wall_friction=0.0, steps=8, linear_solver="mumps",
-                          regularisation=alpha, stabilisation_passes=passes)
+    # step and pass settings: the single-body values of AUTO_VALUES (those of the measurements in
+    # docs/stabilisation.md: each contact pass solved to the SNES tolerance, steps up to 0.2 of the
+    # travel), not the bed defaults, which stop the passes at 1e-2 of a step's first residual
+    return resolve_auto(CompressConfig(plate_travel=0.10, friction=0.1, side_wall_friction=0.0, steps=8,
+                                       linear_solver="mumps", regularisation=alpha, stabilisation_passes=passes),
+                        bed=False)
 
 
 def run(comm, outdir, alpha=ALPHA, passes=8):

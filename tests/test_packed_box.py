@@ -20,7 +20,7 @@ import pytest
 from mpi4py import MPI
 
 from support import simple_meshes
-from fem_app.compress.config import CompressConfig
+from fem_app.compress.config import CompressConfig, resolve_auto
 from fem_app.formats.history import HISTORY_COLUMNS, read_rows
 from fem_app.compress.runner import run_compression
 
@@ -30,8 +30,12 @@ BOX = (1.04, 0.52, 1.0)
 # the drag anchored at u_prev (one stabilisation pass): these tests check the contact machinery;
 # on this wedge the bottom spheres slide apart against friction, a mechanism on which the
 # proximal passes run to their cap at several times the Newton iterations (docs/stabilisation.md)
-CFG = CompressConfig(plate_travel=0.15, friction=0.1, side_wall_friction=0.0, steps=20, linear_solver="mumps",
-                     regularisation=1e-3, stabilisation_passes=1)
+# The other step and pass settings are the single-body values of AUTO_VALUES, not the bed defaults:
+# the force-balance tolerances and step-by-step comparisons below need each contact pass solved to
+# the SNES tolerance (contact_pass_rtol 1e-4, no cap; the bed values stop at 1e-2 of a step's
+# first residual), and 20 nominal steps up to 0.2 of the travel keep the module fast.
+CFG = resolve_auto(CompressConfig(plate_travel=0.15, friction=0.1, side_wall_friction=0.0, steps=20,
+                                  linear_solver="mumps", regularisation=1e-3, stabilisation_passes=1), bed=False)
 
 
 # Two tests below compare runs that differ in how a step is solved, not in what is solved
