@@ -36,6 +36,7 @@ friction = 0.1
 side_wall_friction = 0.0
 regularisation = 1e-3
 linear_solver = "mumps"
+max_step = 0.2  # the single-body value, not the bed default 0.0125: 3 nominal steps keep the test fast
 
 [run]
 plot = false
