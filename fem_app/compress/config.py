@@ -101,10 +101,13 @@ class CompressConfig:
             require(self.particle_gamma0 > 0, f"{s}.particle_gamma0", "must be > 0")
         require(self.contact_margin > 0, f"{s}.contact_margin", "must be > 0")
         # keys left "auto" (None) are checked once resolved: resolve_auto gives valid values
-        require(self.contact_max_passes is None or self.contact_max_passes >= 1, f"{s}.contact_max_passes", "must be >= 1")
+        require(self.contact_max_passes is None or self.contact_max_passes >= 1, f"{s}.contact_max_passes",
+                "must be >= 1")
         require(self.contact_search_tol > 0, f"{s}.contact_search_tol", "must be > 0")
-        require(self.contact_pass_iterations is None or self.contact_pass_iterations >= 0, f"{s}.contact_pass_iterations", "must be >= 0 (0: no limit)")
-        require(self.contact_pass_rtol is None or self.contact_pass_rtol >= 0, f"{s}.contact_pass_rtol", "must be >= 0 (0: only the search decides)")
+        require(self.contact_pass_iterations is None or self.contact_pass_iterations >= 0,
+                f"{s}.contact_pass_iterations", "must be >= 0 (0: no limit)")
+        require(self.contact_pass_rtol is None or self.contact_pass_rtol >= 0, f"{s}.contact_pass_rtol",
+                "must be >= 0 (0: only the search decides)")
         require(self.regularisation is None or self.regularisation >= 0, f"{s}.regularisation", "must be >= 0")
         require(self.stabilisation_passes >= 1, f"{s}.stabilisation_passes", "must be >= 1 (1: no re-centring)")
         require(self.stabilisation_tol > 0, f"{s}.stabilisation_tol", "must be > 0")
@@ -183,4 +186,3 @@ def require_resolved(cfg: CompressConfig) -> None:
     if left:
         raise ValueError(f"compress configuration has unresolved auto keys {', '.join(left)}: pass "
                          "fem_app.compress.config.resolve_auto(cfg, bed=...)")
-

@@ -158,7 +158,7 @@ class NewtonSolver:
                  cfg: CompressConfig | None = None):
         self.problem = problem
         self.contributions = list(contributions)
-        # the solver and step-control settings: the run's (linear_solver resolved) or the problem's own
+        # the solver and step-control settings: the run's ("auto" keys resolved) or the problem's own
         self.cfg = cfg = problem.cfg if cfg is None else cfg
         require_resolved(cfg)
         self.prefix = f"compress{next(_ids)}_"
