@@ -64,6 +64,7 @@ import numpy as np
 import pytest
 
 from fem_app.formats.history import read_rows
+from fem_app.compress.config import AUTO_VALUES
 from fem_app.config import from_mapping
 from fem_app.pack.config import PackConfig
 from fem_app.pack.generate import generate_packing
@@ -71,6 +72,10 @@ from fem_app.pipeline import run
 from fem_app.precompact.config import PrecompactConfig, resolve_friction
 from fem_app.precompact.runner import run_precompact
 
+# The step and pass settings these tests were measured with: the single-body values of AUTO_VALUES
+# (the defaults before beds got their own; the bed values take 80 steps or more, minutes more here).
+MEASURED_STEPPING = {k: single for k, (single, _) in AUTO_VALUES.items()
+                     if k not in ("regularisation", "linear_solver", "steps")}  # those three are set below
 PACK = {"count": 10, "shape": "sphere", "volume_fraction": 0.3, "box": [0.3, 0.3, 0.6], "seed": 4}
 FRICTION = {"friction": 0.1, "side_wall_friction": 0.0}
 
@@ -112,6 +117,7 @@ def test_fem_onset_from_a_handover_below_jamming_agrees_with_the_dem_jamming_fra
            "precompact": {"frames_every": 0, "final_volume_fraction": round(phi_d - 0.01, 4)},
            "mesh": {"element_size": 1.0, "grading": "contacts", "grading_size": 0.1},
            "compress": {"final_volume_fraction": round(phi_d + 0.005, 4), "steps": 6, **FRICTION,
+                        **MEASURED_STEPPING,
                         "regularisation": 1e-3, "linear_solver": "mumps", "fields_every": 1000,
                         "checkpoint_every": 1000},
            "run": {"plot": False, "progress": False}}
@@ -167,6 +173,7 @@ def test_fem_jamming_fraction_past_the_onset_agrees_with_the_dem_jamming_fractio
            "precompact": {"frames_every": 0, "final_volume_fraction": round(phi_d - 0.01, 4)},
            "mesh": {"element_size": 1.0, "grading": "contacts", "grading_size": 0.1},
            "compress": {"final_volume_fraction": round(phi_d + 0.03, 4), "steps": 12, **FRICTION,
+                        **MEASURED_STEPPING,
                         "regularisation": 1e-3, "linear_solver": "mumps", "fields_every": 1000,
                         "checkpoint_every": 1000},
            "run": {"plot": False, "progress": False}}

@@ -254,6 +254,7 @@ steps = 3
 side_wall_friction = 0.0
 regularisation = 1e-3
 linear_solver = "mumps"
+max_step = 0.2  # the single-body value, not the bed default 0.0125: 3 nominal steps keep the test short
 
 [run]
 plot = false
