@@ -4,8 +4,9 @@ Six Table-2 ellipsoids (Yi, Wang & Sastry 2006) packed at volume fraction 0.45 i
 box, meshed coarsely (element size 0.8) and compressed with friction 0.1 to a final volume
 fraction past the bed's jamming, every other [compress] key left at its default (the "auto"
 keys resolve to the bed values, docs/compress.md "Defaults"). With the single-body values
-(alpha 1e-4, l2, steps up to 0.2 of the travel) such beds stop at min_step before jamming
-(bench/README.md, "Defaults that work", 2026-12-16).
+(alpha 1e-4, l2, steps up to 0.2 of the travel, passes to 1e-4) this bed stopped at min_step at
+load 0.32, before jamming, after 303 steps (bench/README.md, "Defaults that work", 2026-12-16);
+with the defaults it takes 79 steps, about 40 s on the loaded 2-core machine.
 
 Checked: the run completes; the resolved bed values are recorded in summary.json; the bed is
 past jamming at the end (the bottom carries at least half the plate force, the criterion of
