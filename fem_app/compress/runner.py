@@ -160,7 +160,9 @@ def _start(run: _Run, resumed) -> StepState:
     out.say(
         f"compress: {problem.comm.size} rank(s), {problem.V.dofmap.index_map.size_global * 3} dofs, "
         f"{len(problem.particle_ids)} particle(s), plate travel {problem.travel:.6g}, {cfg.material}, "
-        f"E {cfg.youngs_modulus:g}, nu {cfg.poisson_ratio:g}, friction {cfg.friction:g}"
+        f"E {cfg.youngs_modulus:g}, nu {cfg.poisson_ratio:g}, friction {cfg.friction:g}; "
+        f"regularisation {cfg.regularisation:g}, max_step {cfg.max_step:g}, line search {cfg.line_search}, "
+        f"linear solver {cfg.linear_solver} ({'bed' if run.contact is not None else 'single-body'} values of unset keys)"
     )
     out.add_step(run.record(0, 0.0, iterations=0, step_size=0.0), fields=True)
     run.checkpoint(state)
