@@ -86,8 +86,9 @@ def test_run_resumes_an_interrupted_dem_from_its_checkpoint(tmp_path, monkeypatc
     monkeypatch.setattr(runner, "save_checkpoint", real)
     capsys.readouterr()
     assert main(["run", str(cfg), "-o", str(out), "--resume"]) == 0
-    err = capsys.readouterr().err
-    assert "continuing from precompact/checkpoint.npz" in err
+    printed = capsys.readouterr()
+    assert "continuing from precompact/checkpoint.npz" in printed.out
+    assert "precompact: increment" in printed.err  # the DEM's progress lines
     pre = json.loads((out / "precompact" / "summary.json").read_text())
     assert pre["status"] == "completed" and not (out / "precompact" / "checkpoint.npz").exists()
     assert read_rows(out / "history.csv")[-1]["plate_force"] > 0.0
