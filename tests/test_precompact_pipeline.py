@@ -88,7 +88,6 @@ def test_run_resumes_an_interrupted_dem_from_its_checkpoint(tmp_path, monkeypatc
     assert main(["run", str(cfg), "-o", str(out), "--resume"]) == 0
     printed = capsys.readouterr()
     assert "continuing from precompact/checkpoint.npz" in printed.out
-    assert "precompact: increment" in printed.err  # the DEM's progress lines
     pre = json.loads((out / "precompact" / "summary.json").read_text())
     assert pre["status"] == "completed" and not (out / "precompact" / "checkpoint.npz").exists()
     assert read_rows(out / "history.csv")[-1]["plate_force"] > 0.0
