@@ -154,3 +154,15 @@ def test_overwrite_removes_the_stage_subdirectories_of_a_run(tmp_path):
     prepare_results_dir(out, resume=False, overwrite=True, files=RUN_FILES + PIPELINE_FILES)
     assert not (out / "precompact").exists() and not (out / "summary.json").exists()
     assert (out / "notes.txt").read_text() == "the user's own file"
+
+
+def test_lu_options_of_kept_factorisations_are_not_reported_unread(sphere_mesh, tmp_path):
+    # with factor_reuse the LU options reach PETSc through the kept LU's own KSP (the SNES's PC is
+    # a python PC): they are read and must not be reported as unused, while a misspelt one still is
+    out = tmp_path / "res"
+    assert _compress(sphere_mesh, out, "--steps", "2", "--linear-solver", "mumps", "--factor-reuse",
+                     "--petsc-options", "pc_factor_mat_solver_type petsc", "pc_factor_mat_ordering_type amd",
+                     "pc_factor_no_such_knob 1") == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "completed" and summary["lu_factorisations"] >= 1
+    assert summary["petsc_options_unused"] == ["pc_factor_no_such_knob"]

@@ -221,6 +221,8 @@ def _load_steps(run: _Run, state: StepState, max_steps: int | None, wall0: float
         summary = _summary(run, state, status, message, collective, wall_time=time.perf_counter() - wall0)
         unused = unused_options(solver.prefix, user_options(cfg))
         if unused:
+            unused = [name for name in unused if name not in solver.options_read_elsewhere]
+        if unused:
             summary["petsc_options_unused"] = unused
             out.say(f"warning: compress.petsc_options never read by PETSc (misspelt, unknown or not used by "
                     f"this solver): {', '.join(unused)}")

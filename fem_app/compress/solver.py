@@ -30,6 +30,7 @@ from petsc4py import PETSc
 
 from .. import _dolfinx
 from .config import CompressConfig, require_resolved
+from .solver_options import unused_options
 
 _ids = itertools.count()
 REUSE_KSP_LIMIT = 25  # factor_reuse: factorise again after a linear solve needing more GMRES iterations
@@ -379,6 +380,12 @@ class NewtonSolver:
         return ok, total, (worked[-1] if worked else hists[-1])
 
     @property
+    def options_read_elsewhere(self) -> frozenset[str]:
+        """PETSc options (names without the prefix) that PETSc read through a solver object
+        of its own rather than the SNES's: the LU options of ``factor_reuse``."""
+        return frozenset() if self._kept_lu is None else self._kept_lu.options_read
+
+    @property
     def factorisations(self) -> int | None:
         """LU factorisations done with ``factor_reuse`` (None without it)."""
         return None if self._kept_lu is None else self._kept_lu.factorisations
@@ -443,6 +450,10 @@ class _KeptLU:
         self.lu.setType("preonly")
         self.lu.getPC().setType("lu")
         self.lu.setFromOptions()
+        # the LU options reach PETSc through this KSP, not through the SNES's own (python) PC
+        forwarded = [k for k in options if k.startswith("pc_factor_")]
+        unread = unused_options(prefix + "kept_", forwarded) or []
+        self.options_read = frozenset(k for k in forwarded if k not in unread)
         pc = self.outer.getPC()
         pc.setType("python")
         pc.setPythonContext(self)
