@@ -45,6 +45,9 @@ class CompressConfig:
     # floating-body stabilisation: drag c (u - w), c = alpha E / L^2 (docs/stabilisation.md)
     regularisation: float = 1.0e-4  # alpha
     stabilisation_passes: int = 8  # anchors of the drag per load step at most (proximal-point passes; 1: w = u_prev)
+    stabilisation_shrink: float = 0.25  # drag coefficient x this after a pass that did not halve the net drag (1: fixed)
+    stabilisation_floor: float = 1.0e-3  # the coefficient stays >= this x the step's first-pass coefficient
+    stabilisation_max_passes: int = 16  # passes go on past stabilisation_passes while each halves the net drag, up to this
     stabilisation_tol: float = 1.0e-3  # passes stop at net drag <= this x max(plate, bottom force)
     # load stepping (fractions of the total plate motion)
     steps: int = 20
@@ -101,6 +104,10 @@ class CompressConfig:
         require(self.regularisation >= 0, f"{s}.regularisation", "must be >= 0")
         require(self.stabilisation_passes >= 1, f"{s}.stabilisation_passes", "must be >= 1 (1: no re-centring)")
         require(self.stabilisation_tol > 0, f"{s}.stabilisation_tol", "must be > 0")
+        require(0 < self.stabilisation_shrink <= 1, f"{s}.stabilisation_shrink", "must lie in (0, 1] (1: fixed coefficient)")
+        require(0 < self.stabilisation_floor <= 1, f"{s}.stabilisation_floor", "must lie in (0, 1]")
+        require(self.stabilisation_max_passes >= 1, f"{s}.stabilisation_max_passes",
+                "must be >= 1 (at most stabilisation_passes: no passes beyond those)")
         require(self.steps >= 1, f"{s}.steps", "must be >= 1")
         require(0 < self.min_step <= self.max_step <= 1, f"{s}.min_step", "need 0 < min_step <= max_step <= 1")
         require(self.grow_factor >= 1, f"{s}.grow_factor", "must be >= 1")

@@ -305,12 +305,14 @@ class NewtonSolver:
         returns (converged, Newton iterations summed over passes, residual norms of the last
         pass that iterated); ``pass_histories`` keeps the residual norms of every pass.
 
-        ``recentre``: a callable, called after every converged pass, that moves the
+        ``recentre``: the proximal-point passes (:class:`~fem_app.compress.stepping.ProximalPasses`,
+        eq. S3 of :mod:`.stepping`), called after every converged pass: it moves the
         stabilisation anchor to the current iterate and returns True when the drag left is
-        too large (the proximal-point passes, eq. S3 of :mod:`.stepping`); another pass
-        then follows, within ``max(contact_max_passes, stabilisation_passes)`` passes. It
-        rides on the contact passes: with ``contact_pass_iterations`` = k a re-centred pass
-        costs at most k Newton iterations."""
+        too large; another pass then follows, within ``max(contact_max_passes,
+        stabilisation_passes, stabilisation_max_passes)`` passes. It rides on the contact
+        passes: with ``contact_pass_iterations`` = k a re-centred pass costs at most k Newton
+        iterations. When a re-centred pass fails, ``recentre.recover()`` restores the state
+        after the pass before it and the solve ends there, converged."""
         self.begin_step()
         self.passes = 0
         total, hists = 0, []
@@ -318,7 +320,7 @@ class NewtonSolver:
         cfg = self.cfg
         max_passes = cfg.contact_max_passes if refiners else 1
         if recentre is not None:
-            max_passes = max(max_passes, cfg.stabilisation_passes)
+            max_passes = max(max_passes, cfg.stabilisation_passes, cfg.stabilisation_max_passes)
         pass_rtol = cfg.contact_pass_rtol
         self._pass_atol = None
         if refiners and pass_rtol > 0 and max_passes > 1:
@@ -343,6 +345,9 @@ class NewtonSolver:
             self.passes += 1
             total += its
             hists.append(hist)
+            if not ok and recentre is not None and self.passes > 1 and recentre.recover():
+                ok = True  # a failed re-centred pass is undone: the step ends after the pass before
+                break
             if refiners and pass_rtol > 0 and self.passes == 1:
                 # the passes end within contact_pass_rtol of the first residual: solving the
                 # next passes' frozen projections much further than that buys nothing

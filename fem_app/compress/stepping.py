@@ -150,44 +150,97 @@ def _solve_with_walls(problem, solver, recentre):
     return ok and problem.min_det_F() > 0, its, hist
 
 
+SLOW_PASS = 0.5  # a proximal pass that leaves more than this fraction of the net drag is slow
+
+
 class ProximalPasses:
     """The re-centring test of eq. S3, called by the solver after every converged pass.
 
-    Measures D = sum_b |f_s,b| (:meth:`CompressionProblem.particle_drag`); while
-    D > ``stabilisation_tol`` x max(plate force, bottom force, D of the first pass) and
-    fewer than ``stabilisation_passes`` anchors were used, moves the anchor w to the
-    current iterate and asks for another pass.
+    Measures D = sum_b |f_s,b| (:meth:`CompressionProblem.particle_drag`) and, while D >
+    ``stabilisation_tol`` x max(plate force, bottom force, D of the first pass), moves the
+    anchor w to the current iterate and asks for another pass:
+
+    * a pass that left more than ``SLOW_PASS`` of the previous pass's D (a mechanism walking
+      F / c per pass, or c not small against the contact stiffness) multiplies the drag
+      coefficient c by ``stabilisation_shrink`` for the next passes, down to
+      ``stabilisation_floor`` x the step's first-pass coefficient: the proximal weight 1 / c
+      grows over the passes, with which the proximal-point method converges superlinearly
+      (Rockafellar 1976, Theorem 2: lambda_k -> infinity), and a walking mechanism covers
+      1 / shrink times the distance of the pass before, so it meets what stops it in a
+      logarithmic number of passes;
+    * at most ``stabilisation_passes`` anchors, or more while each pass at least halves D,
+      up to ``stabilisation_max_passes`` (the larger of the two) anchors in all.
+
+    A re-centred pass that fails (Newton diverged, e.g. a mechanism walking too far at the
+    reduced coefficient) does not fail the step: :meth:`recover` restores the state after the
+    last converged pass (u, anchor and coefficient), which is in equilibrium with its drag, as
+    at the cap.
     """
 
     def __init__(self, problem, cfg):
         self.problem = problem
-        self.cfg = cfg  # stabilisation_passes, stabilisation_tol
+        self.cfg = cfg  # stabilisation_passes, stabilisation_max_passes, stabilisation_tol, _shrink, _floor
         self.anchors = 1  # anchors used in the step (1: w = u_prev)
         self.drags: list[float] = []
-        self._previous = None  # the anchor before the last re-centring
+        self.scales: list[float] = []  # the coefficient's scale s (eq. S2) in every measured pass
+        self.recovered = 0  # failed passes undone (recover)
+        self._first_scale = float(problem.reg_scale.value)
+        self._previous = None  # (anchor, scale) before the last re-centring
+
+    @property
+    def max_anchors(self) -> int:
+        return max(self.cfg.stabilisation_passes, self.cfg.stabilisation_max_passes)
+
+    def _undo_recentring(self) -> None:
+        anchor, scale = self._previous
+        self.problem.set_anchor(anchor)
+        self.problem.set_regularisation_scale(scale)
+        self.anchors -= 1
+        self._previous = None
 
     def settle(self, solver) -> None:
         """After the solve: a pass that followed a re-centring but needed no Newton iteration
         (the released drag was below the pass tolerance) left u where it was, so it is in
-        equilibrium with the previous anchor: restore that one (f_s then closes the balance)."""
+        equilibrium with the previous anchor and coefficient: restore them (f_s then closes
+        the balance)."""
         if self._previous is not None and len(solver.pass_histories[-1]) == 1:
-            self.problem.set_anchor(self._previous)
-            self.anchors -= 1
+            self._undo_recentring()
         self._previous = None
+
+    def recover(self) -> bool:
+        """After a failed pass: when it followed a re-centring, go back to the state the pass
+        started from (u = the anchor it had, the anchor and coefficient before) and return True
+        (the step ends there); False when the failed pass was not a re-centred one."""
+        if self._previous is None:
+            return False
+        self.problem.u.x.array[:] = self.problem.anchor.x.array
+        self._undo_recentring()
+        self.recovered += 1
+        return True
 
     def __call__(self) -> bool:
         problem, cfg = self.problem, self.cfg
         drag = problem.particle_drag()
         self.drags.append(drag)
+        scale = float(problem.reg_scale.value)
+        self.scales.append(scale)
         forces = problem.plane_forces()
         load = max(abs(forces["plate"][3]), abs(forces["bottom"][3]), self.drags[0])
-        if self.anchors >= cfg.stabilisation_passes or drag <= cfg.stabilisation_tol * load:
+        slow = len(self.drags) > 1 and drag > SLOW_PASS * self.drags[-2]
+        more = self.anchors < cfg.stabilisation_passes or (not slow and self.anchors < self.max_anchors)
+        if not more or drag <= cfg.stabilisation_tol * load:
             self._previous = None
             return False
-        self._previous = problem.anchor.x.array.copy()
+        self._previous = (problem.anchor.x.array.copy(), scale)
         problem.recentre_stabilisation()
+        if slow:
+            floor = cfg.stabilisation_floor * self._first_scale
+            problem.set_regularisation_scale(max(floor, cfg.stabilisation_shrink * scale))
         self.anchors += 1
         return True
 
     def summary(self) -> str:
-        return "stabilisation passes: net drag " + " ".join(f"{d:.3e}" for d in self.drags)
+        drags = " ".join(f"{d:.3e}" for d in self.drags)
+        scales = " ".join(f"{s / self._first_scale:.3g}" for s in self.scales)
+        undone = f"; {self.recovered} failed pass(es) undone" if self.recovered else ""
+        return f"stabilisation passes: net drag {drags}; coefficient / first {scales}{undone}"
