@@ -311,8 +311,8 @@ class NewtonSolver:
         too large; another pass then follows, within ``max(contact_max_passes,
         stabilisation_passes, stabilisation_max_passes)`` passes. It rides on the contact
         passes: with ``contact_pass_iterations`` = k a re-centred pass costs at most k Newton
-        iterations. When a re-centred pass fails, ``recentre.recover()`` restores the state
-        after the pass before it and the solve ends there, converged."""
+        iterations. When a re-centred pass fails, ``recentre.recover()`` may restore the state
+        it started from and a larger coefficient (True): the pass is then solved again."""
         self.begin_step()
         self.passes = 0
         total, hists = 0, []
@@ -345,9 +345,8 @@ class NewtonSolver:
             self.passes += 1
             total += its
             hists.append(hist)
-            if not ok and recentre is not None and self.passes > 1 and recentre.recover():
-                ok = True  # a failed re-centred pass is undone: the step ends after the pass before
-                break
+            if not ok and recentre is not None and self.passes > 1 and self.passes < max_passes and recentre.recover():
+                continue  # a pass failed at a reduced drag coefficient: solved again at the one before
             if refiners and pass_rtol > 0 and self.passes == 1:
                 # the passes end within contact_pass_rtol of the first residual: solving the
                 # next passes' frozen projections much further than that buys nothing

@@ -171,10 +171,11 @@ class ProximalPasses:
     * at most ``stabilisation_passes`` anchors, or more while each pass at least halves D,
       up to ``stabilisation_max_passes`` (the larger of the two) anchors in all.
 
-    A re-centred pass that fails (Newton diverged, e.g. a mechanism walking too far at the
-    reduced coefficient) does not fail the step: :meth:`recover` restores the state after the
-    last converged pass (u, anchor and coefficient), which is in equilibrium with its drag, as
-    at the cap.
+    A re-centred pass that fails (Newton diverged) at a coefficient just reduced (a
+    mechanism walking too far in one pass) does not fail the step: :meth:`recover` puts u
+    back where the pass started and the pass is solved again at the coefficient before,
+    which stays the floor for the rest of the step. A failure at an unreduced coefficient
+    fails the step (cut and retried, as any failed pass).
     """
 
     def __init__(self, problem, cfg):
@@ -185,6 +186,7 @@ class ProximalPasses:
         self.scales: list[float] = []  # the coefficient's scale s (eq. S2) in every measured pass
         self.recovered = 0  # failed passes undone (recover)
         self._first_scale = float(problem.reg_scale.value)
+        self._floor = cfg.stabilisation_floor * self._first_scale  # the coefficient's scale stays >= this
         self._previous = None  # (anchor, scale) before the last re-centring
 
     @property
@@ -208,13 +210,19 @@ class ProximalPasses:
         self._previous = None
 
     def recover(self) -> bool:
-        """After a failed pass: when it followed a re-centring, go back to the state the pass
-        started from (u = the anchor it had, the anchor and coefficient before) and return True
-        (the step ends there); False when the failed pass was not a re-centred one."""
+        """After a failed pass: when the pass followed a re-centring that reduced the
+        coefficient, restore u to where the pass started (the current anchor) and the
+        coefficient before it, which becomes the floor of the step, and return True (the
+        solver solves the pass again); False otherwise (the failure stands)."""
         if self._previous is None:
             return False
+        scale = float(self.problem.reg_scale.value)
+        before = self._previous[1]
+        if scale >= before:
+            return False
         self.problem.u.x.array[:] = self.problem.anchor.x.array
-        self._undo_recentring()
+        self.problem.set_regularisation_scale(before)
+        self._floor = before
         self.recovered += 1
         return True
 
@@ -234,13 +242,12 @@ class ProximalPasses:
         self._previous = (problem.anchor.x.array.copy(), scale)
         problem.recentre_stabilisation()
         if slow:
-            floor = cfg.stabilisation_floor * self._first_scale
-            problem.set_regularisation_scale(max(floor, cfg.stabilisation_shrink * scale))
+            problem.set_regularisation_scale(max(self._floor, cfg.stabilisation_shrink * scale))
         self.anchors += 1
         return True
 
     def summary(self) -> str:
         drags = " ".join(f"{d:.3e}" for d in self.drags)
         scales = " ".join(f"{s / self._first_scale:.3g}" for s in self.scales)
-        undone = f"; {self.recovered} failed pass(es) undone" if self.recovered else ""
+        undone = f"; {self.recovered} failed pass(es) solved again at the larger coefficient" if self.recovered else ""
         return f"stabilisation passes: net drag {drags}; coefficient / first {scales}{undone}"
