@@ -68,7 +68,8 @@ class Contribution(Protocol):
     moved is finished to the SNES tolerances. The later passes run, with
     ``cfg.contact_pass_iterations`` = k > 0,
     for at most k Newton iterations (a capped pass that lowered the residual goes on to the
-    next search; one that raised it is solved on without the cap).
+    next search; one that raised it is solved on without the cap; the last pass allowed is
+    finished without the cap to the pass tolerance).
     """
 
     def begin_step(self, problem) -> bool: ...
@@ -351,6 +352,14 @@ class NewtonSolver:
                 # the passes end within contact_pass_rtol of the first residual: solving the
                 # next passes' frozen projections much further than that buys nothing
                 self._pass_atol = PASS_INNER_FACTOR * pass_rtol * hist[0]
+            if (ok and cap and self.passes > 1 and self.passes >= max_passes and its >= cap and self._pass_atol is not None
+                    and hist[-1] > self._pass_atol):
+                # the last pass allowed stopped at its iteration cap short of the pass tolerance:
+                # finish it, so that the step ends in equilibrium (the force balance S6 closes)
+                self.snes.setTolerances(max_it=max_it)
+                ok, more, rest = self._snes_solve()
+                total += more
+                hists[-1] = np.concatenate([hist, rest[1:]])
             if not ok or (self.passes > 1 and its == 0) or self.passes >= max_passes:
                 break
             # the stabilisation anchor moves (and another pass follows) before the contact
