@@ -46,7 +46,7 @@ class CompressConfig:
     regularisation: float = 1.0e-4  # alpha
     stabilisation_passes: int = 8  # anchors of the drag per load step at most (proximal-point passes; 1: w = u_prev)
     stabilisation_shrink: float = 0.25  # drag coefficient x this after a pass that did not halve the net drag (1: fixed)
-    stabilisation_floor: float = 1.0e-3  # the coefficient stays >= this x the step's first-pass coefficient
+    stabilisation_floor: float = 0.0625  # the coefficient stays >= this x the step's first-pass coefficient
     stabilisation_max_passes: int = 16  # passes go on past stabilisation_passes while each halves the net drag, up to this
     stabilisation_tol: float = 1.0e-3  # passes stop at net drag <= this x max(plate, bottom force)
     # load stepping (fractions of the total plate motion)

@@ -312,8 +312,9 @@ class NewtonSolver:
         too large; another pass then follows, within ``max(contact_max_passes,
         stabilisation_passes, stabilisation_max_passes)`` passes. It rides on the contact
         passes: with ``contact_pass_iterations`` = k a re-centred pass costs at most k Newton
-        iterations. When a re-centred pass fails, ``recentre.recover()`` may restore the state
-        it started from and a larger coefficient (True): the pass is then solved again."""
+        iterations. When a pass after the first fails, ``recentre.recover()`` may restore the
+        state it started from with a larger drag coefficient (True): the pass is then solved
+        again (recover raises the coefficient each time, up to the step's first one)."""
         self.begin_step()
         self.passes = 0
         total, hists = 0, []
@@ -346,7 +347,7 @@ class NewtonSolver:
             self.passes += 1
             total += its
             hists.append(hist)
-            if not ok and recentre is not None and self.passes > 1 and self.passes < max_passes and recentre.recover():
+            if not ok and recentre is not None and self.passes > 1 and recentre.recover():
                 continue  # a pass failed at a reduced drag coefficient: solved again at the one before
             if refiners and pass_rtol > 0 and self.passes == 1:
                 # the passes end within contact_pass_rtol of the first residual: solving the
@@ -360,6 +361,10 @@ class NewtonSolver:
                 ok, more, rest = self._snes_solve()
                 total += more
                 hists[-1] = np.concatenate([hist, rest[1:]])
+                while not ok and recentre is not None and recentre.recover():
+                    ok, more, rest = self._snes_solve()  # again from the pass's start, larger drag
+                    total += more
+                    hists.append(rest)
             if not ok or (self.passes > 1 and its == 0) or self.passes >= max_passes:
                 break
             # the stabilisation anchor moves (and another pass follows) before the contact
@@ -368,11 +373,15 @@ class NewtonSolver:
             # the projections' fixed point converges linearly: a pass that started this close
             # to equilibrium leaves the next one less to do than the tolerance asks
             if not stab_again and self.passes > 1 and hist[0] <= pass_rtol * hists[0][0]:
+                if recentre is not None:
+                    recentre.withdraw()
                 break
             results = [c.research(self.problem) for c in refiners]
             again = any(a for a, _ in results) or stab_again
             finish = not again and self.passes == 1 and self._first_pass_rtol is not None
             if not (again or finish):
+                if recentre is not None:
+                    recentre.withdraw()  # re-centred for a pass that does not follow
                 break
             if any(changed for _, changed in results):
                 self._build_matrix()

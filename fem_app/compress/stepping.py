@@ -168,14 +168,18 @@ class ProximalPasses:
       (Rockafellar 1976, Theorem 2: lambda_k -> infinity), and a walking mechanism covers
       1 / shrink times the distance of the pass before, so it meets what stops it in a
       logarithmic number of passes;
-    * at most ``stabilisation_passes`` anchors, or more while each pass at least halves D,
-      up to ``stabilisation_max_passes`` (the larger of the two) anchors in all.
+    * the stabilisation asks for another pass within ``stabilisation_passes`` anchors, or
+      beyond while each pass at least halves D; besides, the anchor is re-centred at every
+      contact pass the solver makes anyway (the search found moved projections) while D is
+      above the tolerance, up to ``stabilisation_max_passes`` anchors (the larger of the two)
+      in all: drag does not build up over contact passes after the stabilisation's own.
 
-    A re-centred pass that fails (Newton diverged) at a coefficient just reduced (a
-    mechanism walking too far in one pass) does not fail the step: :meth:`recover` puts u
-    back where the pass started and the pass is solved again at the coefficient before,
-    which stays the floor for the rest of the step. A failure at an unreduced coefficient
-    fails the step (cut and retried, as any failed pass).
+    A pass after the first that fails (Newton diverged or stagnated) at a coefficient below
+    the step's first one does not fail the step: :meth:`recover` puts u back where the pass
+    started and multiplies the coefficient by 1 / ``stabilisation_shrink`` (at most back to
+    the first one), which becomes the floor for the rest of the step, and the pass is solved
+    again (the stepper's boost after a failed step, applied to the pass). A failure at the
+    first coefficient fails the step (cut and retried, as before).
     """
 
     def __init__(self, problem, cfg):
@@ -188,6 +192,7 @@ class ProximalPasses:
         self._first_scale = float(problem.reg_scale.value)
         self._floor = cfg.stabilisation_floor * self._first_scale  # the coefficient's scale stays >= this
         self._previous = None  # (anchor, scale) before the last re-centring
+        self._start = None  # u after the last converged pass (where the next pass starts)
 
     @property
     def max_anchors(self) -> int:
@@ -210,44 +215,50 @@ class ProximalPasses:
         self._previous = None
 
     def recover(self) -> bool:
-        """After a failed pass: when the pass followed a re-centring that reduced the
-        coefficient, restore u to where the pass started (the current anchor) and the
-        coefficient before it, which becomes the floor of the step, and return True (the
-        solver solves the pass again); False otherwise (the failure stands)."""
-        if self._previous is None:
-            return False
+        """After a failed pass (not the first): when the coefficient is below the step's first
+        one, restore u to where the pass started (the state after the last converged pass),
+        raise the coefficient by 1 / shrink (at most to the first one; the step's floor from
+        now on) and return True (the solver solves the pass again); False otherwise."""
         scale = float(self.problem.reg_scale.value)
-        before = self._previous[1]
-        if scale >= before:
+        if self._start is None or scale >= self._first_scale:
             return False
-        self.problem.u.x.array[:] = self.problem.anchor.x.array
-        self.problem.set_regularisation_scale(before)
-        self._floor = before
+        self.problem.u.x.array[:] = self._start
+        raised = min(self._first_scale, scale / self.cfg.stabilisation_shrink)
+        self.problem.set_regularisation_scale(raised)
+        self._floor = raised
         self.recovered += 1
         return True
 
     def __call__(self) -> bool:
         problem, cfg = self.problem, self.cfg
+        self._start = problem.u.x.array.copy()
         drag = problem.particle_drag()
         self.drags.append(drag)
         scale = float(problem.reg_scale.value)
         self.scales.append(scale)
         forces = problem.plane_forces()
         load = max(abs(forces["plate"][3]), abs(forces["bottom"][3]), self.drags[0])
-        slow = len(self.drags) > 1 and drag > SLOW_PASS * self.drags[-2]
-        more = self.anchors < cfg.stabilisation_passes or (not slow and self.anchors < self.max_anchors)
-        if not more or drag <= cfg.stabilisation_tol * load:
-            self._previous = None
+        self._previous = None
+        if self.anchors >= self.max_anchors or drag <= cfg.stabilisation_tol * load:
             return False
+        slow = len(self.drags) > 1 and drag > SLOW_PASS * self.drags[-2]
         self._previous = (problem.anchor.x.array.copy(), scale)
         problem.recentre_stabilisation()
         if slow:
             problem.set_regularisation_scale(max(self._floor, cfg.stabilisation_shrink * scale))
         self.anchors += 1
-        return True
+        # a pass asked for on the drag's behalf: within stabilisation_passes anchors, or while
+        # the passes halve the drag; otherwise the anchor rides on the contact passes only
+        return self.anchors <= cfg.stabilisation_passes or not slow
+
+    def withdraw(self) -> None:
+        """No pass follows the re-centring of the last call (the contact passes ended): undo it,
+        u is in equilibrium with the anchor and coefficient before."""
+        if self._previous is not None:
+            self._undo_recentring()
 
     def summary(self) -> str:
         drags = " ".join(f"{d:.3e}" for d in self.drags)
         scales = " ".join(f"{s / self._first_scale:.3g}" for s in self.scales)
-        undone = f"; {self.recovered} failed pass(es) solved again at the larger coefficient" if self.recovered else ""
+        undone = f"; {self.recovered} failed pass(es) solved again at a larger coefficient" if self.recovered else ""
         return f"stabilisation passes: net drag {drags}; coefficient / first {scales}{undone}"
