@@ -103,3 +103,62 @@ def test_converged_uses_the_first_residual_for_the_loose_first_pass():
     assert s._pass_atol == pytest.approx(2e-3)
     assert s._converged(snes, 1, (0, 0, 3e-3)) == R.ITERATING
     assert s._converged(snes, 2, (0, 0, 1.9e-3)) == R.CONVERGED_FNORM_ABS
+
+
+class _Recentre:
+    """A stand-in for ProximalPasses: ``asks`` answers of successive calls, ``recovers`` of
+    successive recover() calls; records what was called."""
+
+    def __init__(self, asks, recovers=(), max_anchors=16):
+        self.asks, self.recovers = list(asks), list(recovers)
+        self.max_anchors = max_anchors
+        self.log = []
+
+    def __call__(self):
+        self.log.append("call")
+        return self.asks.pop(0) if self.asks else False
+
+    def recover(self):
+        self.log.append("recover")
+        return self.recovers.pop(0) if self.recovers else False
+
+    def withdraw(self):
+        self.log.append("withdraw")
+
+
+def test_a_failed_pass_that_recovers_is_solved_again():
+    s = _solver([(True, [1.0, 1e-3]), (False, [2e-2, 3e-2]), (False, [3e-2, 4e-2]),
+                 (True, [2e-2, 5e-3]), (True, [5e-3, 1e-3])], again=[False, False])
+    rec = _Recentre(asks=[True, True], recovers=[True])
+    ok, its, _ = s.solve(rec)
+    assert ok, "a pass that failed at a reduced drag coefficient must not fail the step"
+    # pass 2 (capped, raised the residual, then failed uncapped) recovers and is solved again
+    assert rec.log[:3] == ["call", "recover", "call"]
+    assert [c[0] for c in s.calls] == [50, 1, 50, 1, 1]
+
+
+def test_a_failed_pass_that_does_not_recover_fails_the_step():
+    s = _solver([(True, [1.0, 1e-3]), (False, [2e-2, 3e-2]), (False, [3e-2, 4e-2])], again=[])
+    rec = _Recentre(asks=[True], recovers=[False])
+    ok, _, _ = s.solve(rec)
+    assert not ok and rec.log == ["call", "recover"]
+
+
+def test_a_recentring_no_pass_follows_is_withdrawn():
+    # the stabilisation does not ask, the search finds nothing moved: the passes end there
+    s = _solver([(True, [1.0, 1e-3]), (True, [5e-2, 1e-3])], again=[True, False])
+    rec = _Recentre(asks=[False, False])
+    ok, _, _ = s.solve(rec)
+    assert ok and s.passes == 2 and rec.log == ["call", "call", "withdraw"]
+
+
+def test_the_last_pass_allowed_is_finished_without_the_cap():
+    # max(contact_max_passes, the stabilisation's anchors) = 3 passes; the third, capped at
+    # one iteration, ends above the pass tolerance (1e-3 x R0): finished uncapped
+    s = _solver([(True, [1.0, 1e-3]), (True, [5e-2, 2e-2]), (True, [2e-2, 1e-2]), (True, [1e-2, 1e-3, 1e-4])],
+                again=[True, True, True], max_passes=3)
+    rec = _Recentre(asks=[True, True], max_anchors=3)
+    ok, its, _ = s.solve(rec)
+    assert ok and s.passes == 3 and its == 1 + 1 + 1 + 2
+    assert [c[0] for c in s.calls] == [50, 1, 1, 50]
+    assert s.pass_histories[-1].tolist() == [2e-2, 1e-2, 1e-3, 1e-4]

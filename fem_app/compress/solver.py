@@ -310,7 +310,7 @@ class NewtonSolver:
         eq. S3 of :mod:`.stepping`), called after every converged pass: it moves the
         stabilisation anchor to the current iterate and returns True when the drag left is
         too large; another pass then follows, within ``max(contact_max_passes,
-        stabilisation_passes, stabilisation_max_passes)`` passes. It rides on the contact
+        recentre.max_anchors)`` passes. It rides on the contact
         passes: with ``contact_pass_iterations`` = k a re-centred pass costs at most k Newton
         iterations. When a pass after the first fails, ``recentre.recover()`` may restore the
         state it started from with a larger drag coefficient (True): the pass is then solved
@@ -322,7 +322,7 @@ class NewtonSolver:
         cfg = self.cfg
         max_passes = cfg.contact_max_passes if refiners else 1
         if recentre is not None:
-            max_passes = max(max_passes, cfg.stabilisation_passes, cfg.stabilisation_max_passes)
+            max_passes = max(max_passes, recentre.max_anchors)
         pass_rtol = cfg.contact_pass_rtol
         self._pass_atol = None
         if refiners and pass_rtol > 0 and max_passes > 1:

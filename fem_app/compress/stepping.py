@@ -196,6 +196,10 @@ class ProximalPasses:
 
     @property
     def max_anchors(self) -> int:
+        """Anchors of a step at most: 1 with ``stabilisation_passes = 1`` (the drag anchored at
+        u_prev), else the larger of ``stabilisation_passes`` and ``stabilisation_max_passes``."""
+        if self.cfg.stabilisation_passes == 1:
+            return 1
         return max(self.cfg.stabilisation_passes, self.cfg.stabilisation_max_passes)
 
     def _undo_recentring(self) -> None:
