@@ -28,14 +28,19 @@ the proximal-point iteration of the physical problem R_phys = 0 (Rockafellar, SI
 Control Optim. 14, 1976). A particle on which no force acts is at rest after one pass;
 on a loaded one the drag force shrinks by about c / (c + K) per pass (K its stiffness in
 the contact network), so the stabilisation force f_s (eq. S4) goes to zero where the bed
-carries load. The passes stop when sum_b |f_s,b| (net drag per particle, summed) is at
+carries load. On a mechanism (a driving force, no stiffness) the drag stays while the body
+walks F / c per pass, so after a pass that did not halve the drag c shrinks
+(``stabilisation_shrink``, down to ``stabilisation_floor`` x the first one; the fixed point
+does not depend on c). The passes stop when sum_b |f_s,b| (net drag per particle, summed) is at
 most ``stabilisation_tol`` x max(plate force, bottom force, that sum after the first
-pass), or after ``stabilisation_passes`` anchors in all (1: the drag stays anchored at
-u_prev); the drag left is in the history (``stabilisation_force_z``, ``stabilisation_work``,
+pass), or after ``stabilisation_passes`` anchors (more while each pass halves the drag, up
+to ``stabilisation_max_passes``; 1: the drag stays anchored at u_prev); the drag left is in the history (``stabilisation_force_z``, ``stabilisation_work``,
 ``stabilisation_passes``). The passes are the solver's outer contact passes
 (:meth:`~fem_app.compress.solver.NewtonSolver.solve`): the anchor moves where the contact
 projections are searched again, so a re-centred pass costs what a contact pass costs. A
-pass that fails fails the step (cut and retried as above).
+pass that fails at a reduced coefficient is solved again at a larger one
+(:meth:`ProximalPasses.recover`); at the first coefficient it fails the step (cut and
+retried as above).
 """
 
 from __future__ import annotations
@@ -163,9 +168,9 @@ class ProximalPasses:
     * a pass that left more than ``SLOW_PASS`` of the previous pass's D (a mechanism walking
       F / c per pass, or c not small against the contact stiffness) multiplies the drag
       coefficient c by ``stabilisation_shrink`` for the next passes, down to
-      ``stabilisation_floor`` x the step's first-pass coefficient: the proximal weight 1 / c
-      grows over the passes, with which the proximal-point method converges superlinearly
-      (Rockafellar 1976, Theorem 2: lambda_k -> infinity), and a walking mechanism covers
+      ``stabilisation_floor`` x the step's first-pass coefficient: the proximal parameter 1 / c
+      grows over the passes, with which the rate of the proximal-point method goes to zero
+      (Rockafellar 1976, Theorem 2: superlinear when it grows without bound), and a walking mechanism covers
       1 / shrink times the distance of the pass before, so it meets what stops it in a
       logarithmic number of passes;
     * the stabilisation asks for another pass within ``stabilisation_passes`` anchors, or
