@@ -51,7 +51,7 @@ def drag_left(log: Path, tol: float) -> tuple[int, int]:
     passes, above = 0, 0
     pending = None
     for line in log.read_text().splitlines():
-        m = re.search(r"step (\d+): stabilisation passes: net drag ([0-9eE.+\- ]+);", line)
+        m = re.search(r"step (\d+): stabilisation passes: net drag ([0-9eE.+\- ]+)(;|$)", line)
         if m:
             pending = [float(x) for x in m.group(2).split()]
             continue
@@ -115,6 +115,7 @@ def main():
     ap.add_argument("run_a", type=Path, help="run directory (or history.csv) with alpha")
     ap.add_argument("run_b", type=Path, help="the same with alpha / 4")
     ap.add_argument("--area", type=float, required=True, help="box cross-section Lx Ly")
+    ap.add_argument("--youngs-modulus", type=float, default=1e3, help="E, for the pressure axis of the figure")
     ap.add_argument("--log-a", type=Path)
     ap.add_argument("--log-b", type=Path)
     ap.add_argument("--reference", type=Path, nargs=2, metavar=("OLD_A", "OLD_B"),
@@ -141,12 +142,12 @@ def main():
 
         fig, (ax, ad) = plt.subplots(2, 1, figsize=(7, 7), sharex=True, height_ratios=(2, 1))
         for h, label, style in ((a, "alpha", "C0-"), (b, "alpha / 4", "C1-")):
-            ax.semilogy(h["volume_fraction"][1:], np.maximum(h["plate_force"][1:] / args.area, 1e-8), style, label=label)
+            ax.semilogy(h["volume_fraction"][1:], np.maximum(h["plate_force"][1:] / args.area / args.youngs_modulus, 1e-10), style, label=label)
         ad.plot(vf, rel * 100, "k.-", label="this code")
         if args.reference:
             ra, rb = history(args.reference[0]), history(args.reference[1])
             for h, label, style in ((ra, "alpha, earlier", "C0--"), (rb, "alpha / 4, earlier", "C1--")):
-                ax.semilogy(h["volume_fraction"][1:], np.maximum(h["plate_force"][1:] / args.area, 1e-8), style,
+                ax.semilogy(h["volume_fraction"][1:], np.maximum(h["plate_force"][1:] / args.area / args.youngs_modulus, 1e-10), style,
                             label=label, alpha=0.6)
             von, rvf, rrel = compare(ra, rb, args.area)
             ad.plot(rvf, rrel * 100, ".--", color="0.5", label="earlier")
