@@ -69,7 +69,8 @@ class Contribution(Protocol):
     moved is finished to the SNES tolerances. The later passes run, with
     ``cfg.contact_pass_iterations`` = k > 0,
     for at most k Newton iterations (a capped pass that lowered the residual goes on to the
-    next search; one that raised it is solved on without the cap).
+    next search; one that raised it is solved on without the cap; the last pass allowed is
+    finished without the cap to the pass tolerance).
     """
 
     def begin_step(self, problem) -> bool: ...
@@ -307,12 +308,15 @@ class NewtonSolver:
         returns (converged, Newton iterations summed over passes, residual norms of the last
         pass that iterated); ``pass_histories`` keeps the residual norms of every pass.
 
-        ``recentre``: a callable, called after every converged pass, that moves the
+        ``recentre``: the proximal-point passes (:class:`~fem_app.compress.stepping.ProximalPasses`,
+        eq. S3 of :mod:`.stepping`), called after every converged pass: it moves the
         stabilisation anchor to the current iterate and returns True when the drag left is
-        too large (the proximal-point passes, eq. S3 of :mod:`.stepping`); another pass
-        then follows, within ``max(contact_max_passes, stabilisation_passes)`` passes. It
-        rides on the contact passes: with ``contact_pass_iterations`` = k a re-centred pass
-        costs at most k Newton iterations."""
+        too large; another pass then follows, within ``max(contact_max_passes,
+        recentre.max_anchors)`` passes. It rides on the contact
+        passes: with ``contact_pass_iterations`` = k a re-centred pass costs at most k Newton
+        iterations. When a pass after the first fails, ``recentre.recover()`` may restore the
+        state it started from with a larger drag coefficient (True): the pass is then solved
+        again (recover raises the coefficient each time, up to the step's first one)."""
         self.begin_step()
         self.passes = 0
         total, hists = 0, []
@@ -320,7 +324,7 @@ class NewtonSolver:
         cfg = self.cfg
         max_passes = cfg.contact_max_passes if refiners else 1
         if recentre is not None:
-            max_passes = max(max_passes, cfg.stabilisation_passes)
+            max_passes = max(max_passes, recentre.max_anchors)
         pass_rtol = cfg.contact_pass_rtol
         self._pass_atol = None
         if refiners and pass_rtol > 0 and max_passes > 1:
@@ -345,10 +349,24 @@ class NewtonSolver:
             self.passes += 1
             total += its
             hists.append(hist)
+            if not ok and recentre is not None and self.passes > 1 and recentre.recover():
+                continue  # a pass failed at a reduced drag coefficient: solved again at the one before
             if refiners and pass_rtol > 0 and self.passes == 1:
                 # the passes end within contact_pass_rtol of the first residual: solving the
                 # next passes' frozen projections much further than that buys nothing
                 self._pass_atol = PASS_INNER_FACTOR * pass_rtol * hist[0]
+            if (ok and cap and self.passes > 1 and self.passes >= max_passes and its >= cap and self._pass_atol is not None
+                    and hist[-1] > self._pass_atol):
+                # the last pass allowed stopped at its iteration cap short of the pass tolerance:
+                # finish it, so that the step ends in equilibrium (the force balance S6 closes)
+                self.snes.setTolerances(max_it=max_it)
+                ok, more, rest = self._snes_solve()
+                total += more
+                hists[-1] = np.concatenate([hist, rest[1:]])
+                while not ok and recentre is not None and recentre.recover():
+                    ok, more, rest = self._snes_solve()  # again from the pass's start, larger drag
+                    total += more
+                    hists.append(rest)
             if not ok or (self.passes > 1 and its == 0) or self.passes >= max_passes:
                 break
             # the stabilisation anchor moves (and another pass follows) before the contact
@@ -357,11 +375,15 @@ class NewtonSolver:
             # the projections' fixed point converges linearly: a pass that started this close
             # to equilibrium leaves the next one less to do than the tolerance asks
             if not stab_again and self.passes > 1 and hist[0] <= pass_rtol * hists[0][0]:
+                if recentre is not None:
+                    recentre.withdraw()
                 break
             results = [c.research(self.problem) for c in refiners]
             again = any(a for a, _ in results) or stab_again
             finish = not again and self.passes == 1 and self._first_pass_rtol is not None
             if not (again or finish):
+                if recentre is not None:
+                    recentre.withdraw()  # re-centred for a pass that does not follow
                 break
             if any(changed for _, changed in results):
                 self._build_matrix()

@@ -28,14 +28,19 @@ the proximal-point iteration of the physical problem R_phys = 0 (Rockafellar, SI
 Control Optim. 14, 1976). A particle on which no force acts is at rest after one pass;
 on a loaded one the drag force shrinks by about c / (c + K) per pass (K its stiffness in
 the contact network), so the stabilisation force f_s (eq. S4) goes to zero where the bed
-carries load. The passes stop when sum_b |f_s,b| (net drag per particle, summed) is at
+carries load. On a mechanism (a driving force, no stiffness) the drag stays while the body
+walks F / c per pass, so after a pass that did not halve the drag c shrinks
+(``stabilisation_shrink``, down to ``stabilisation_floor`` x the first one; the fixed point
+does not depend on c). The passes stop when sum_b |f_s,b| (net drag per particle, summed) is at
 most ``stabilisation_tol`` x max(plate force, bottom force, that sum after the first
-pass), or after ``stabilisation_passes`` anchors in all (1: the drag stays anchored at
-u_prev); the drag left is in the history (``stabilisation_force_z``, ``stabilisation_work``,
+pass), or after ``stabilisation_passes`` anchors (more while each pass halves the drag, up
+to ``stabilisation_max_passes``; 1: the drag stays anchored at u_prev); the drag left is in the history (``stabilisation_force_z``, ``stabilisation_work``,
 ``stabilisation_passes``). The passes are the solver's outer contact passes
 (:meth:`~fem_app.compress.solver.NewtonSolver.solve`): the anchor moves where the contact
 projections are searched again, so a re-centred pass costs what a contact pass costs. A
-pass that fails fails the step (cut and retried as above).
+pass that fails at a reduced coefficient is solved again at a larger one
+(:meth:`ProximalPasses.recover`); at the first coefficient it fails the step (cut and
+retried as above).
 """
 
 from __future__ import annotations
@@ -150,44 +155,119 @@ def _solve_with_walls(problem, solver, recentre):
     return ok and problem.min_det_F() > 0, its, hist
 
 
+SLOW_PASS = 0.5  # a proximal pass that leaves more than this fraction of the net drag is slow
+
+
 class ProximalPasses:
     """The re-centring test of eq. S3, called by the solver after every converged pass.
 
-    Measures D = sum_b |f_s,b| (:meth:`CompressionProblem.particle_drag`); while
-    D > ``stabilisation_tol`` x max(plate force, bottom force, D of the first pass) and
-    fewer than ``stabilisation_passes`` anchors were used, moves the anchor w to the
-    current iterate and asks for another pass.
+    Measures D = sum_b |f_s,b| (:meth:`CompressionProblem.particle_drag`) and, while D >
+    ``stabilisation_tol`` x max(plate force, bottom force, D of the first pass), moves the
+    anchor w to the current iterate and asks for another pass:
+
+    * a pass that left more than ``SLOW_PASS`` of the previous pass's D (a mechanism walking
+      F / c per pass, or c not small against the contact stiffness) multiplies the drag
+      coefficient c by ``stabilisation_shrink`` for the next passes, down to
+      ``stabilisation_floor`` x the step's first-pass coefficient: the proximal parameter 1 / c
+      grows over the passes, with which the rate of the proximal-point method goes to zero
+      (Rockafellar 1976, Theorem 2: superlinear when it grows without bound), and a walking mechanism covers
+      1 / shrink times the distance of the pass before, so it meets what stops it in a
+      logarithmic number of passes;
+    * the stabilisation asks for another pass within ``stabilisation_passes`` anchors, or
+      beyond while each pass at least halves D; besides, the anchor is re-centred at every
+      contact pass the solver makes anyway (the search found moved projections) while D is
+      above the tolerance, up to ``stabilisation_max_passes`` anchors (the larger of the two)
+      in all: drag does not build up over contact passes after the stabilisation's own.
+
+    A pass after the first that fails (Newton diverged or stagnated) at a coefficient below
+    the step's first one does not fail the step: :meth:`recover` puts u back where the pass
+    started and multiplies the coefficient by 1 / ``stabilisation_shrink`` (at most back to
+    the first one), which becomes the floor for the rest of the step, and the pass is solved
+    again (the stepper's boost after a failed step, applied to the pass). A failure at the
+    first coefficient fails the step (cut and retried, as before).
     """
 
     def __init__(self, problem, cfg):
         self.problem = problem
-        self.cfg = cfg  # stabilisation_passes, stabilisation_tol
+        self.cfg = cfg  # stabilisation_passes, stabilisation_max_passes, stabilisation_tol, _shrink, _floor
         self.anchors = 1  # anchors used in the step (1: w = u_prev)
         self.drags: list[float] = []
-        self._previous = None  # the anchor before the last re-centring
+        self.scales: list[float] = []  # the coefficient's scale s (eq. S2) in every measured pass
+        self.recovered = 0  # failed passes undone (recover)
+        self._first_scale = float(problem.reg_scale.value)
+        self._floor = cfg.stabilisation_floor * self._first_scale  # the coefficient's scale stays >= this
+        self._previous = None  # (anchor, scale) before the last re-centring
+        self._start = None  # u after the last converged pass (where the next pass starts)
+
+    @property
+    def max_anchors(self) -> int:
+        """Anchors of a step at most: 1 with ``stabilisation_passes = 1`` (the drag anchored at
+        u_prev), else the larger of ``stabilisation_passes`` and ``stabilisation_max_passes``."""
+        if self.cfg.stabilisation_passes == 1:
+            return 1
+        return max(self.cfg.stabilisation_passes, self.cfg.stabilisation_max_passes)
+
+    def _undo_recentring(self) -> None:
+        anchor, scale = self._previous
+        self.problem.set_anchor(anchor)
+        self.problem.set_regularisation_scale(scale)
+        self.anchors -= 1
+        self._previous = None
 
     def settle(self, solver) -> None:
         """After the solve: a pass that followed a re-centring but needed no Newton iteration
         (the released drag was below the pass tolerance) left u where it was, so it is in
-        equilibrium with the previous anchor: restore that one (f_s then closes the balance)."""
+        equilibrium with the previous anchor and coefficient: restore them (f_s then closes
+        the balance)."""
         if self._previous is not None and len(solver.pass_histories[-1]) == 1:
-            self.problem.set_anchor(self._previous)
-            self.anchors -= 1
+            self._undo_recentring()
         self._previous = None
+
+    def recover(self) -> bool:
+        """After a failed pass (not the first): when the coefficient is below the step's first
+        one, restore u to where the pass started (the state after the last converged pass),
+        raise the coefficient by 1 / shrink (at most to the first one; the step's floor from
+        now on) and return True (the solver solves the pass again); False otherwise."""
+        scale = float(self.problem.reg_scale.value)
+        if self._start is None or scale >= self._first_scale:
+            return False
+        self.problem.u.x.array[:] = self._start
+        raised = min(self._first_scale, scale / self.cfg.stabilisation_shrink)
+        self.problem.set_regularisation_scale(raised)
+        self._floor = raised
+        self.recovered += 1
+        return True
 
     def __call__(self) -> bool:
         problem, cfg = self.problem, self.cfg
+        self._start = problem.u.x.array.copy()
         drag = problem.particle_drag()
         self.drags.append(drag)
+        scale = float(problem.reg_scale.value)
+        self.scales.append(scale)
         forces = problem.plane_forces()
         load = max(abs(forces["plate"][3]), abs(forces["bottom"][3]), self.drags[0])
-        if self.anchors >= cfg.stabilisation_passes or drag <= cfg.stabilisation_tol * load:
-            self._previous = None
+        self._previous = None
+        if self.anchors >= self.max_anchors or drag <= cfg.stabilisation_tol * load:
             return False
-        self._previous = problem.anchor.x.array.copy()
+        slow = len(self.drags) > 1 and drag > SLOW_PASS * self.drags[-2]
+        self._previous = (problem.anchor.x.array.copy(), scale)
         problem.recentre_stabilisation()
+        if slow:
+            problem.set_regularisation_scale(max(self._floor, cfg.stabilisation_shrink * scale))
         self.anchors += 1
-        return True
+        # a pass asked for on the drag's behalf: within stabilisation_passes anchors, or while
+        # the passes halve the drag; otherwise the anchor rides on the contact passes only
+        return self.anchors <= cfg.stabilisation_passes or not slow
+
+    def withdraw(self) -> None:
+        """No pass follows the re-centring of the last call (the contact passes ended): undo it,
+        u is in equilibrium with the anchor and coefficient before."""
+        if self._previous is not None:
+            self._undo_recentring()
 
     def summary(self) -> str:
-        return "stabilisation passes: net drag " + " ".join(f"{d:.3e}" for d in self.drags)
+        drags = " ".join(f"{d:.3e}" for d in self.drags)
+        scales = " ".join(f"{s / self._first_scale:.3g}" for s in self.scales)
+        undone = f"; {self.recovered} failed pass(es) solved again at a larger coefficient" if self.recovered else ""
+        return f"stabilisation passes: net drag {drags}; coefficient / first {scales}{undone}"
