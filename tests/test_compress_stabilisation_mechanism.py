@@ -62,8 +62,9 @@ class Mechanism:
 
 
 def passes(c0, gap=GAP, **keys):
-    """Passes as the solver makes them (solve, then ask) until ProximalPasses stops asking."""
-    cfg = CompressConfig(**keys)
+    """Passes as the solver makes them (solve, then ask) until ProximalPasses stops asking; the
+    shrinking coefficient switched on (shrink 1/4, up to 16 passes) unless ``keys`` say otherwise."""
+    cfg = CompressConfig(**{"stabilisation_shrink": 0.25, "stabilisation_max_passes": 16, **keys})
     problem = Mechanism(c0, gap)
     prox = ProximalPasses(problem, cfg)
     problem.solve_pass()  # the first pass, anchored at u_prev = 0
@@ -114,7 +115,7 @@ def test_passes_go_past_the_soft_cap_while_the_drag_halves():
 
 
 def test_recover_restores_the_pass_start_and_raises_the_coefficient():
-    cfg = CompressConfig()
+    cfg = CompressConfig(stabilisation_shrink=0.25, stabilisation_max_passes=16)
     problem = Mechanism(C0)
     prox = ProximalPasses(problem, cfg)
     problem.solve_pass()

@@ -51,9 +51,9 @@ class CompressConfig:
     # floating-body stabilisation: drag c (u - w), c = alpha E / L^2 (docs/stabilisation.md)
     regularisation: float | None = None  # alpha (None: auto, 1e-2 for beds, 1e-4 for single bodies)
     stabilisation_passes: int = 8  # anchors of the drag per load step at most (proximal-point passes; 1: w = u_prev)
-    stabilisation_shrink: float = 0.25  # drag coefficient x this after a pass that did not halve the net drag (1: fixed)
+    stabilisation_shrink: float = 1.0  # drag coefficient x this after a pass that did not halve the net drag (1: fixed)
     stabilisation_floor: float = 0.0625  # the coefficient stays >= this x the step's first-pass coefficient
-    stabilisation_max_passes: int = 16  # passes go on past stabilisation_passes while each halves the net drag, up to this
+    stabilisation_max_passes: int = 8  # passes go on past stabilisation_passes while each halves the net drag, up to this
     stabilisation_tol: float = 1.0e-3  # passes stop at net drag <= this x max(plate, bottom force)
     # load stepping (fractions of the total plate motion)
     steps: int | None = None  # initial number of steps (None: auto)
