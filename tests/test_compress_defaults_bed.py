@@ -1,4 +1,4 @@
-"""A loosely packed bed compresses past jamming with the default settings only (issue 16).
+"""A loosely packed bed compresses past jamming with the default settings only.
 
 Six Table-2 ellipsoids (Yi, Wang & Sastry 2006) packed at volume fraction 0.45 in a 1 : 1 : 2
 box, meshed coarsely (element size 0.8) and compressed with friction 0.1 to a final volume

@@ -343,13 +343,14 @@ def merge_shares(cfg: StudyConfig, results: Path) -> Merge:
     nothing.
     """
     results = Path(results)
-    books = [(p.stat().st_mtime_ns, p.name) for _sh, p in share_indexes(results)]
+    shares = share_indexes(results)
+    books = [(p.stat().st_mtime_ns, p.name) for _sh, p in shares]
     if (results / INDEX).exists():
         books.append(((results / INDEX).stat().st_mtime_ns, INDEX))
     known: dict[str, dict] = {}
     for _t, name in sorted(books):  # oldest first: the newest row of a run wins
         known.update(read_index(results, name))
-    counts = {sh.n for sh, _p in share_indexes(results)}
+    counts = {sh.n for sh, _p in shares}
     n = counts.pop() if len(counts) == 1 else None  # the shares' N, when only one was used
     settings = plan(cfg)
     index, failed, missing = {}, [], []
