@@ -55,6 +55,17 @@ PY
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 export PATH="$venv/bin:$PATH"
 
+# Compile the numba kernels of the pack and precompact stages once, into their on-disk caches
+# (fem_app/*/__pycache__): minutes on a fresh machine, which a user's first run would otherwise
+# spend silent; a second set-up finds the caches and takes a few seconds.
+warm="$(mktemp -d)"
+printf '[pack]\ncount = 8\nshape = "sphere"\nvolume_fraction = 0.2\nbox = [0.3, 0.3, 0.6]\nseed = 1\n[precompact]\nframes_every = 0\n[run]\nstop_after = "precompact"\nplot = false\n' > "$warm/warm.toml"
+echo "setup: compiling the numba kernels (once per installation)"
+t0=$SECONDS
+OMP_NUM_THREADS=1 "$venv/bin/fem-app" run "$warm/warm.toml" -o "$warm/out" -q >/dev/null
+rm -rf "$warm"
+echo "setup: kernels ready ($((SECONDS - t0)) s)"
+
 case "${1:-}" in
   "") echo "setup: done. Activate with: source .venv/bin/activate" ;;
   demo) shift; exec bash "$here/demos/main_demo.sh" "$@" ;;

@@ -321,25 +321,53 @@ def run(config: Mapping[str, Any], directory: Path, resume: bool = False, comm=N
     wall = time.perf_counter() - t
     stages["compress"] = {"skipped": skipped, "wall_time_s": comm.allreduce(wall, op=MPI.MAX) if collective else wall}
     if comm.rank == 0:
-        plot = None
+        plot = protocol = None
         if cfg.run.plot and (directory / "history.csv").is_file():
             from .study.plots import plate_force_figure
 
             box = read_summary(directory)["box"]
             plot = plate_force_figure(read_history(directory), box, cfg.compress.youngs_modulus,
                                       directory / "plate_force.png", title=_title(cfg))
+            if cfg.precompact is not None and (directory / "precompact" / "history.csv").is_file():
+                protocol = _protocol_plot(cfg, directory, say)
         info = {"stages": stages, "plot": plot.name if plot else None,
+                "protocol_plot": protocol.name if protocol else None,
                 "status": ("interrupted" if isinstance(error, KeyboardInterrupt) else "failed")
                 if error is not None and summary is None else "done",
                 "error": None if error is None else str(error)}
         write_text_atomic(directory / "run.json", json_text(info))
         if plot:
             say(f"plot: {plot}")
+        if protocol:
+            say(f"plot: {protocol}")
     if collective:
         comm.barrier()
     if error is not None:
         raise error
     return summary
+
+
+def _protocol_plot(cfg: PipelineConfig, directory: Path, say) -> Path:
+    """``protocol.png`` (DEM then FEM, :func:`fem_app.study.plots.protocol_figure`), and one line
+    comparing the FEM's own onset of load transmission (bottom-force criterion) with the DEM's
+    jamming fraction: the hand-over check of docs/volume.md."""
+    from .precompact.outputs import read_history as read_dem_history
+    from .study.history import read_run
+    from .study.jamming import JammingNotFound, run_jamming
+    from .study.plots import protocol_figure
+
+    dem_summary = read_summary(directory / "precompact")
+    onset = None
+    try:
+        onset = run_jamming(read_run(directory)).fraction
+    except JammingNotFound as e:
+        say(f"FEM onset of load transmission: not found ({e})")
+    phi_j, unc = dem_summary.get("jamming_volume_fraction"), dem_summary.get("jamming_uncertainty")
+    if onset is not None and phi_j is not None:
+        say(f"FEM onset of load transmission {onset:.4f}; DEM jamming fraction {phi_j:.4f} +- {unc:.4f}"
+            f" (both in true particle volume)")
+    return protocol_figure(read_dem_history(directory / "precompact" / "history.csv"), dem_summary,
+                           read_run(directory), directory / "protocol.png", title=_title(cfg), fem_onset=onset)
 
 
 def _title(cfg: PipelineConfig) -> str:

@@ -11,6 +11,8 @@ import json
 
 from fem_app.cli.main import main
 from fem_app.formats.history import read_rows
+from fem_app.study.history import read_run
+from fem_app.study.jamming import run_jamming
 
 CONFIG = """
 [pack]
@@ -31,23 +33,23 @@ grading_size = 0.1
 
 [compress]
 plate_travel = 0.012
-steps = 3
+steps = 14
 friction = 0.1
 side_wall_friction = 0.0
 regularisation = 1e-3
 linear_solver = "mumps"
-max_step = 0.2  # the single-body value, not the bed default 0.0125: 3 nominal steps keep the test fast
+max_step = 0.0715  # not the bed default 0.0125: 14 nominal steps keep the test fast (the jamming criterion needs >= 13 rows)
 
 [run]
 plot = false
 """
 
 
-def test_run_with_precompact_loads_bed_from_first_step(tmp_path):
+def test_run_with_precompact_loads_bed_from_first_step(tmp_path, capsys):
     cfg = tmp_path / "pc.toml"
-    cfg.write_text(CONFIG)
+    cfg.write_text(CONFIG.replace("plot = false", "plot = true"))
     out = tmp_path / "out"
-    assert main(["run", str(cfg), "-o", str(out), "-q"]) == 0
+    assert main(["run", str(cfg), "-o", str(out)]) == 0
     pre = json.loads((out / "precompact" / "summary.json").read_text())
     assert pre["status"] == "completed"
     assert pre["friction"]["particle"] == 0.1 and pre["friction"]["side_wall"] == 0.0  # from [compress]
@@ -60,6 +62,13 @@ def test_run_with_precompact_loads_bed_from_first_step(tmp_path):
     assert rows[1]["plate_force"] > 0.0
     assert rows[-1]["bottom_force"] > 0.0
     assert rows[-1]["plate_displacement"] <= 0.03 * pre["box"][2] + 1e-12
+    # the protocol figure (DEM, then FEM) and the hand-over check: the FEM's own onset of load
+    # transmission lies inside the FEM's range, and the printed line names both fractions
+    assert run["protocol_plot"] == "protocol.png" and (out / "protocol.png").stat().st_size > 0
+    onset = run_jamming(read_run(out)).fraction
+    assert rows[0]["volume_fraction"] <= onset <= rows[-1]["volume_fraction"]
+    said = capsys.readouterr().out
+    assert f"FEM onset of load transmission {onset:.4f}; DEM jamming fraction {pre['jamming_volume_fraction']:.4f}" in said
     # resume skips every finished stage
     assert main(["run", str(cfg), "-o", str(out), "-q", "--resume"]) == 0
     run = json.loads((out / "run.json").read_text())

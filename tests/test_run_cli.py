@@ -124,6 +124,18 @@ def test_a_run_that_stops_after_precompact_needs_no_plate_motion():
         parse_config({**config, "precompact": {}})
 
 
+def test_a_dem_only_run_reports_its_jamming_fraction(tmp_path, capsys):
+    """The closing line of a run stopped after precompact gives the DEM's results (no NaN)."""
+    cfg = tmp_path / "dem.toml"
+    cfg.write_text('[pack]\ncount = 8\nshape = "sphere"\nvolume_fraction = 0.2\nbox = [0.3, 0.3, 0.6]\nseed = 1\n'
+                   '[precompact]\nframes_every = 0\n[run]\nstop_after = "precompact"\nplot = false\n')
+    assert main(["run", str(cfg), "-o", str(tmp_path / "out"), "-q"]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    pre = json.loads((tmp_path / "out" / "precompact" / "summary.json").read_text())
+    assert f"{pre['steps']} DEM steps, jamming volume fraction {pre['jamming_volume_fraction']:.4f}" in line
+    assert "nan" not in line
+
+
 @pytest.mark.mpi(min_size=2)
 @pytest.mark.parametrize("per_rank", [4, 1])  # 3 particles: graph partition (the default), whole particles
 def test_run_under_mpi_equals_serial(tmp_path, monkeypatch, per_rank):

@@ -73,7 +73,13 @@ def run(args: argparse.Namespace) -> int:
             _remove_outputs(out, RUN_FILES + PIPELINE_FILES)
         raise
     if MPI.COMM_WORLD.rank == 0 and summary is not None:
-        last = summary.get("last") or {}
-        print(f"{out}: {summary['status']}, {summary['steps']} steps, final volume fraction "
-              f"{last.get('volume_fraction', float('nan')):.4f}, plate force {last.get('plate_force', float('nan')):.4g}")
+        if cfg.run.stop_after == "precompact":  # the DEM's summary (fem_app/precompact/runner.py)
+            phi_j = summary["jamming_volume_fraction"]
+            jam = "not reached" if phi_j is None else f"{phi_j:.4f} +- {summary['jamming_uncertainty']:.4f}"
+            print(f"{out}: {summary['status']}, {summary['steps']} DEM steps, jamming volume fraction {jam}, "
+                  f"hand-over {summary['handover_volume_fraction']:.4f}")
+        else:
+            last = summary["last"]
+            print(f"{out}: {summary['status']}, {summary['steps']} steps, final volume fraction "
+                  f"{last['volume_fraction']:.4f}, plate force {last['plate_force']:.4g}")
     return 0

@@ -9,7 +9,8 @@
   default; max: single-cell maximum).
 
 Thin lines are single runs, thick lines the seed-averaged curves. :func:`plate_force_figure` is
-the one-run figure of ``fem-app run`` (``plate_force.png``). Every function writes one file
+the one-run figure of ``fem-app run`` (``plate_force.png``), :func:`protocol_figure` its DEM + FEM
+figure (``protocol.png``) when the run has a precompact stage. Every function writes one file
 atomically and returns its path.
 """
 
@@ -62,11 +63,51 @@ def plate_force_figure(history, box, youngs_modulus: float, path: Path, title: s
     ax.set_xlabel("volume fraction")
     ax.set_ylabel("plate pressure / E", color="C0")
     ax.grid(True, which="both", alpha=0.3)
-    if history.has("coordination_number"):
+    if history.has("mechanical_coordination_number"):
         ax2 = ax.twinx()
-        ax2.plot(vf, history["coordination_number"], "s--", ms=2, color="C3")
-        ax2.set_ylabel("coordination number", color="C3")
+        ax2.plot(vf, history["mechanical_coordination_number"], "s--", ms=2, color="C3")
+        ax2.set_ylabel("mechanical coordination number", color="C3")
     ax.set_title(title)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def protocol_figure(dem: dict[str, np.ndarray], dem_summary: dict, run, path: Path, title: str = "",
+                    fem_onset: float | None = None) -> Path:
+    """The whole protocol of one run: the rigid-particle compaction, then the FEM past jamming.
+
+    Upper panel: the DEM's plate and bottom pressures in units of its contact stiffness,
+    p d / k_n (``dem``: the columns of ``precompact/history.csv``; ``dem_summary``: its
+    summary.json, whose ``pressure_scale`` is k_n / d), with the DEM jamming fraction and its
+    uncertainty (criterion variants) as a band. Lower panel: the FEM's plate and bottom pressures
+    over E (``run``: a :class:`fem_app.study.history.Run`), the same band, and the FEM's own
+    onset of load transmission ``fem_onset`` (bottom-force criterion) when given. Both on the
+    volume fraction in true particle volume.
+    """
+    scale = float(dem_summary["pressure_scale"])
+    phi_j = dem_summary.get("jamming_volume_fraction")
+    unc = dem_summary.get("jamming_uncertainty") or 0.0
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.4, 6.4), sharex=True)
+    for ax in (top, bottom):
+        if phi_j is not None:
+            ax.axvspan(phi_j - unc, phi_j + unc, color="0.85", lw=0)
+            ax.axvline(phi_j, color="0.4", lw=0.8, ls="--", label=f"DEM jamming {phi_j:.3f} +- {unc:.3f}")
+        ax.set_yscale("log", nonpositive="mask")
+        ax.grid(True, which="both", alpha=0.3)
+    vf = dem["volume_fraction"]
+    top.plot(vf, dem["plate_pressure"] / scale, "-", lw=1, color="C0", label="plate")
+    top.plot(vf, dem["bottom_pressure"] / scale, "-", lw=1, color="C1", label="bottom")
+    top.set_ylabel("DEM pressure  p d / k_n")
+    top.set_title(title or "rigid-particle compaction (DEM), then FEM")
+    top.legend(fontsize=8, loc="upper left")
+    h = run.history
+    bottom.plot(h.volume_fraction, run.normalised_pressure(), "o-", ms=3, lw=1, color="C0", label="plate")
+    bottom.plot(h.volume_fraction, run.normalised_bottom_pressure(), "s-", ms=2, lw=1, color="C1", label="bottom")
+    if fem_onset is not None:
+        bottom.axvline(fem_onset, color="C3", lw=0.8, ls=":", label=f"FEM onset {fem_onset:.3f}")
+    bottom.set_ylabel("FEM pressure / E")
+    bottom.set_xlabel("volume fraction (true particle volume)")
+    bottom.legend(fontsize=8, loc="upper left")
     fig.tight_layout()
     return _save(fig, path)
 
