@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Paper-scale study (see demos/paper_study.toml): 36 compressions of 500 particles, hours each.
+# Paper-scale study (see demos/paper_study.toml): 60 DEM compactions of 500 particles (minutes each),
+# then 2 FEM compressions to 0.70 (hours each).
 # Resumable: stop it at any time and run it again; finished runs are skipped.
 # Results: demos/out/paper_study/ (index.csv, settings.csv, curves.csv, report/report.html).
 set -euo pipefail

@@ -210,6 +210,10 @@ def test_plan_and_run_tables():
     assert "run" not in setting_config(base, plan(cfg)[4])  # sphere-f0.3-s2: the whole pipeline
     everything = StudyConfig(frictions=(0.0, 0.3), shapes=("sphere",), seeds=(1,))
     assert all(s.fem for s in plan(everything))
+    # fem_shapes: the FEM for the ellipsoids only, the DEM for both shapes
+    shapes = StudyConfig(frictions=(0.0, 0.3), shapes=("ellipsoid", "sphere"), seeds=(1, 2), stages="precompact",
+                         fem_frictions=(0.3,), fem_seeds=(1,), fem_shapes=("ellipsoid",))
+    assert [s.name for s in plan(shapes) if s.fem] == ["ellipsoid-f0.3-s1"] and len(plan(shapes)) == 8
 
 
 @pytest.mark.parametrize("study, tables, says", [
@@ -219,6 +223,9 @@ def test_plan_and_run_tables():
     ('fem_frictions = [0.5]\n', TABLES, "with stages = 'all' every run gets the FEM"),
     ('stages = "precompact"\nfem_seeds = [1]\n', TABLES, "give fem_frictions too"),
     ('stages = "precompact"\nfem_frictions = [0.5]\nfem_seeds = [7]\n', TABLES, "[7] not in study.seeds"),
+    ('stages = "precompact"\nfem_frictions = [0.5]\nfem_shapes = ["ellipsoid"]\n', TABLES,
+     "invalid 'study.fem_shapes': ['ellipsoid'] not in study.shapes"),
+    ('stages = "precompact"\nfem_shapes = ["sphere"]\n', TABLES, "give fem_frictions too"),
     ('stages = "precompact"\n', TABLES.replace("frames_every = 0", "frames_every = 0\nfriction = 0.2"),
      "remove precompact.friction"),
     ('stages = "precompact"\n', TABLES.replace("plot = false", "plot = false\nstop_after = \"precompact\""),

@@ -16,6 +16,7 @@ settings to run::
                                            # jamming fraction is the DEM's; FEM only for fem_frictions
     fem_frictions = [0.1]                  # stages = "precompact": these frictions also get the FEM compression
     fem_seeds = [1]                        # ... for these seeds only (default: every seed)
+    fem_shapes = ["ellipsoid"]             # ... and these shapes only (default: every shape)
     [study.jamming]
     threshold = 5.0                        # see fem_app.study.jamming
 """
@@ -45,6 +46,7 @@ class StudyConfig:
     stages: Literal["all", "precompact"] = "all"
     fem_frictions: tuple[float, ...] = ()
     fem_seeds: tuple[int, ...] = ()
+    fem_shapes: tuple[str, ...] = ()
     jamming: JammingCriterion = dataclasses.field(default_factory=JammingCriterion)
 
     def validate(self) -> None:
@@ -63,9 +65,9 @@ class StudyConfig:
         require(not self.runner or ":" in self.runner, f"{s}.runner", "must be 'module:function' (or empty: the pipeline)")
         require(bool(self.output.strip()), f"{s}.output", "must be a directory name")
         if self.stages == "all":
-            require(not self.fem_frictions and not self.fem_seeds, f"{s}.fem_frictions",
+            require(not self.fem_frictions and not self.fem_seeds and not self.fem_shapes, f"{s}.fem_frictions",
                     "selects the FEM runs of stages = 'precompact'; with stages = 'all' every run gets the FEM "
-                    "compression: remove fem_frictions/fem_seeds or set stages = 'precompact'")
+                    "compression: remove fem_frictions/fem_seeds/fem_shapes or set stages = 'precompact'")
         extra = sorted(set(self.fem_frictions) - set(self.frictions))
         require(not extra, f"{s}.fem_frictions", f"{extra} not in study.frictions {list(self.frictions)}")
         require(len(set(self.fem_frictions)) == len(self.fem_frictions), f"{s}.fem_frictions", "values must be distinct")
@@ -73,10 +75,16 @@ class StudyConfig:
         require(not extra, f"{s}.fem_seeds", f"{extra} not in study.seeds {list(self.seeds)}")
         require(not self.fem_seeds or self.fem_frictions, f"{s}.fem_seeds",
                 "selects seeds of the fem_frictions runs: give fem_frictions too")
+        extra = sorted(set(self.fem_shapes) - set(self.shapes))
+        require(not extra, f"{s}.fem_shapes", f"{extra} not in study.shapes {list(self.shapes)}")
+        require(len(set(self.fem_shapes)) == len(self.fem_shapes), f"{s}.fem_shapes", "values must be distinct")
+        require(not self.fem_shapes or self.fem_frictions, f"{s}.fem_shapes",
+                "selects shapes of the fem_frictions runs: give fem_frictions too")
         self.jamming.validate()
 
-    def wants_fem(self, friction: float, seed: int) -> bool:
-        """Whether the run (friction, seed) gets the FEM compression (every run with stages = 'all')."""
+    def wants_fem(self, friction: float, seed: int, shape: str) -> bool:
+        """Whether the run (shape, friction, seed) gets the FEM compression (every run with stages = 'all')."""
         if self.stages == "all":
             return True
-        return friction in self.fem_frictions and (not self.fem_seeds or seed in self.fem_seeds)
+        return (friction in self.fem_frictions and (not self.fem_seeds or seed in self.fem_seeds)
+                and (not self.fem_shapes or shape in self.fem_shapes))

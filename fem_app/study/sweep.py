@@ -86,7 +86,7 @@ class RunSetting:
 
 def plan(cfg: StudyConfig) -> list[RunSetting]:
     """Every (shape, friction, seed) of the sweep, shapes outermost, with whether it gets the FEM."""
-    return [RunSetting(s, float(f), int(seed), cfg.wants_fem(f, seed))
+    return [RunSetting(s, float(f), int(seed), cfg.wants_fem(f, seed, s))
             for s in cfg.shapes for f in cfg.frictions for seed in cfg.seeds]
 
 
