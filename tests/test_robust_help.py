@@ -33,6 +33,11 @@ def test_study_flags_say_which_units_they_take(capsys):
     (["study", "design", "--pressure", "1 MPa"], ("study design", "--friction", "--curves")),
     (["pack", "--count"], ("pack", "--count")),
     (["bogus"], ("'bogus'", "pack")),
+    # an unknown option names the sub-command whose help lists the valid ones
+    (["compress", "c.toml", "-o", "x", "--bogus"], ("compress: unrecognized arguments: --bogus",
+                                                    "'fem-app compress --help'")),
+    (["study", "sweep", "s.toml", "--bogus"], ("study sweep: unrecognized", "'fem-app study sweep --help'")),
+    (["--bogus"], ("unrecognized arguments: --bogus", "'fem-app --help'")),
 ])
 def test_bad_arguments_are_one_line_errors_without_usage(capsys, argv, names):
     with pytest.raises(SystemExit) as e:

@@ -23,7 +23,13 @@ SUBCOMMANDS = ("pack", "afm", "precompact", "mesh", "compress", "run", "study")
 
 class _Parser(argparse.ArgumentParser):
     """argparse with the house error format: one line ``fem-app: error: ...``, exit 2, no usage
-    dump (sub-parsers inherit the class)."""
+    dump (sub-parsers inherit the class). Every parser leaves itself in the namespace as
+    ``_parser``; the innermost sub-command's wins, so :func:`main` can report an unknown argument
+    against that sub-command's help rather than the top level's."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.set_defaults(_parser=self)
 
     def error(self, message: str) -> None:
         where = self.prog.removeprefix("fem-app").strip()
@@ -45,7 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:
+        args._parser.error(f"unrecognized arguments: {' '.join(unknown)}")
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
