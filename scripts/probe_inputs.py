@@ -249,6 +249,12 @@ def probes() -> list[Probe]:
           setup=_write("c.toml", TINY_RUN.replace("axes = [0.05, 0.05, 0.05]", "axes = [0.15, 0.15, 0.15]")
                        + "[study]\nfrictions = [0.0, 0.5]\nshapes = ['sphere']\nseeds = [1]\n"),
           allowed=("s",)),
+        P("study-sweep-shard-zero", ["study", "sweep", "c.toml", "-o", "s", "--shard", "0/2"], "must lie in 1..2",
+          setup=_write("c.toml", "[study]\nfrictions = [0.0]\nshapes = ['sphere']\nseeds = [1]\n")),
+        P("study-sweep-shard-not-k-n", ["study", "sweep", "c.toml", "-o", "s", "--shard", "a/b"], "is not K/N",
+          setup=_write("c.toml", "[study]\nfrictions = [0.0]\nshapes = ['sphere']\nseeds = [1]\n")),
+        P("study-merge-missing", ["study", "merge", "none"], "'none' not found"),
+        P("study-merge-no-study-json", ["study", "merge", "e"], "holds no study.json", setup=_write("e/keep", "")),
         # ---------------------------------------------------------------- MPI (mpirun -n 2)
         P("mpi-compress-out-under-file", ["compress", MESH, "-o", "/etc/passwd/x", "--plate-travel", "0.01"],
           "/etc/passwd", mpi=2, fast=False),
