@@ -1,4 +1,4 @@
-"""The shipped demo configurations stay valid: every table and key is accepted by its stage."""
+"""The shipped demo and results configurations stay valid: every table and key is accepted by its stage."""
 
 from pathlib import Path
 
@@ -9,12 +9,18 @@ from fem_app.pipeline import parse_config
 from fem_app.study.config import StudyConfig
 from fem_app.study.sweep import plan, setting_config
 
-DEMOS = Path(__file__).resolve().parents[1] / "demos"
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = sorted(str(p.relative_to(ROOT)) for p in [*(ROOT / "demos").glob("*.toml"),
+                                                    *(ROOT / "docs" / "results").glob("*.toml")])
 
 
-@pytest.mark.parametrize("name", ["main_demo.toml", "quick_study.toml", "paper_study.toml"])
+def test_the_configs_are_found():
+    assert {"demos/main_demo.toml", "demos/paper_study.toml", "docs/results/curves_500.toml"} <= set(CONFIGS)
+
+
+@pytest.mark.parametrize("name", CONFIGS)
 def test_demo_config_is_valid(name):
-    data = load_toml(DEMOS / name)
+    data = load_toml(ROOT / name)
     parsed = parse_config({k: v for k, v in data.items() if k != "study"})
     assert parsed.pack.count >= 8
     if "study" in data:
