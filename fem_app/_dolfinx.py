@@ -17,8 +17,24 @@ from __future__ import annotations
 
 import dolfinx
 import dolfinx.cpp
+import dolfinx.jit
 import dolfinx.mesh
 import numpy as np
+
+
+def _quiet_form_compiler() -> None:
+    """Compile FFCx's generated C with ``-w``: gcc warns about unused tabulation constants in
+    the contact and boundary forms, and since the compiler is a child process its warnings went
+    straight to the terminal (and to a sweep's logs), past the logging routed by the CLI. The flag
+    changes no generated code; it is added to the default JIT parameters of DOLFINx 0.5
+    (``dolfinx.jit.DOLFINX_DEFAULT_JIT_PARAMETERS``), so user JSON parameter files still apply."""
+    params = dolfinx.jit.DOLFINX_DEFAULT_JIT_PARAMETERS
+    args, doc = params["cffi_extra_compile_args"]
+    if "-w" not in args:
+        params["cffi_extra_compile_args"] = ([*args, "-w"], doc)
+
+
+_quiet_form_compiler()
 
 # --- compress core (fem_app.compress: problem, solver, outputs, particle preconditioner) ---------
 

@@ -57,3 +57,14 @@ def test_the_patterns_find_what_they_are_meant_to_find():
 def test_each_helper_is_defined_once():
     names = re.findall(r"^(?:def|class) (\w+)", Path(_dolfinx.__file__).read_text(encoding="utf-8"), re.M)
     assert len(names) == len(set(names)), sorted(n for n in set(names) if names.count(n) > 1)
+
+
+def test_form_compilation_runs_gcc_without_warnings():
+    """The JIT parameters every form compilation gets carry -w (gcc's warnings about FFCx's
+    generated C would otherwise reach the terminal, past the CLI's logging), on top of the
+    optimisation flags."""
+    import dolfinx.jit
+
+    args = dolfinx.jit.get_parameters()["cffi_extra_compile_args"]
+    assert "-w" in args and "-O2" in args
+    assert "-w" in dolfinx.jit.get_parameters({"timeout": 20})["cffi_extra_compile_args"]
