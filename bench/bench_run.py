@@ -83,7 +83,7 @@ def bench(count: int, args, comm) -> dict:
     loaded = load_mesh(out / "mesh.xdmf", comm)
     t_mesh = time.perf_counter() - t0
     cfg = CompressConfig(final_volume_fraction=args.final_vf, friction=0.1, side_wall_friction=0.0,
-                         regularisation=args.regularisation, steps=40, easy_iterations=8, grow_factor=2.0,
+                         regularisation=args.regularisation, steps=args.steps, easy_iterations=8, grow_factor=2.0,
                          max_step=args.max_step,
                          linear_solver=args.linear_solver, factor_reuse=bool(args.factor_reuse),
                          fields_every=10**6, contact_pass_rtol=1e-2, contact_pass_iterations=1, contact_max_passes=12,
@@ -165,6 +165,8 @@ def main():
     ap.add_argument("--linear-solver", default="particles", choices=("particles", "mumps", "gamg"))
     ap.add_argument("--serial-lu", default="petsc", choices=("petsc", "mumps"), help="LU package of serial runs")
     ap.add_argument("--factor-reuse", type=int, default=1, choices=(0, 1), help="keep LU factorisations (1, default)")
+    ap.add_argument("--steps", type=int, default=40,
+                    help="nominal steps: first step 1/steps; the drag coefficient scales with (1/steps)/dt (docs/stabilisation.md, eq. S2)")
     ap.add_argument("--max-step", type=float, default=0.0125,
                     help="largest load step (fraction of the travel; steps of 0.025 moved the 50-particle final force by 8 %%)")
     ap.add_argument("--line-search", default="bt", choices=("bt", "l2", "basic"),
