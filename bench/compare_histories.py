@@ -11,8 +11,8 @@ other run against the reference). Two views of the plate pressure p = F_plate / 
   above half the plate force, ``bench_stabilisation_alpha.onset``), so every pair is read over
   the same bands;
 * onset aligned: the same at equal phi - phi_J, phi_J each run's jamming fraction by the
-  bottom-force criterion (``fem_app.study.jamming.run_jamming``, as ``fem-app study jamming``),
-  bands of phi - phi_J. This removes the shift of the onset between two runs, which alone
+  bottom-force criterion (``fem_app.study.jamming.run_jamming``, as ``fem-app study jamming``)
+  fitted on the rows up to the smallest final volume fraction of all runs, bands of phi - phi_J. This removes the shift of the onset between two runs, which alone
   makes any relative difference diverge at the onset (P ~ (phi - phi_J)^beta); it is a second
   view, not the criterion.
 
@@ -20,8 +20,10 @@ Per run: jamming fraction (bottom criterion), steps, Newton iterations (all, and
 |plate - bottom| / plate and the cumulative stabilisation / strain energy ratio (and the ratio
 of the work done after phi_0) per band, and at the end von Mises / E (p99, mean, max) and the
 mechanical coordination number, also interpolated at the smallest final volume fraction of
-all runs. Writes ``--table`` (CSV, one row per view, pair and band), ``--runs-table`` (CSV,
-per run) and ``--figure`` (PNG)::
+all runs. Writes ``--table`` (CSV, one row per view and band, the pairs side by side with the
+ratio of the first pair's mean abs difference to the second's; ``*_long.csv`` one row per view,
+pair and band), ``--runs-table`` (CSV per run; ``*_bands.csv`` per run and band) and
+``--figure`` (PNG)::
 
     .venv/bin/python bench/compare_histories.py default=DIR_A alpha4=DIR_B halfstep=DIR_C \\
         --pair default:alpha4 --pair default:halfstep --table comparison.csv --figure plate_pressure.png
@@ -32,6 +34,7 @@ from __future__ import annotations
 import argparse
 import csv
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -46,18 +49,40 @@ BANDS = (0.0, 0.005, 0.01, 0.02, 0.035, 0.05, 0.065, 0.08, 0.2)  # volume fracti
 
 
 def load(spec: str) -> dict:
-    """One run ``LABEL=DIR``: its history columns, area, modulus, jamming result and row onset."""
+    """One run ``LABEL=DIR``: its history columns, area, modulus and row onset."""
     label, _, path = spec.partition("=")
     if not path:
         raise SystemExit(f"compare_histories: error: run '{spec}' is not LABEL=DIR")
     run = read_run(Path(path))
     h = history(Path(path))
+    return dict(label=label, path=path, run=run, h=h, area=run.area, E=run.youngs_modulus, row_onset=onset(h))
+
+
+def jamming(r, vf_max: float | None = None):
+    """Bottom-force jamming fraction of run ``r`` on its rows with volume fraction <= ``vf_max``
+    (all rows: None). The fit depends on how far the history reaches (measured on the
+    2026-12-16 histories: 0.560-0.566 cut at 0.59-0.62, 0.567-0.570 on the whole run), so runs
+    are compared on histories cut at the same volume fraction."""
+    run = r["run"]
+    if vf_max is not None:
+        keep = r["h"]["volume_fraction"] <= vf_max + 1e-12
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "history.csv"
+            with path.open("w", newline="") as f:
+                w = csv.writer(f)
+                w.writerow(list(r["h"]))
+                w.writerows(np.column_stack([r["h"][k] for k in r["h"]])[keep].tolist())
+            run = read_run(path, box=run.box, youngs_modulus=run.youngs_modulus)
+            return _fit(r["label"], run)
+    return _fit(r["label"], run)
+
+
+def _fit(label, run):
     try:
-        jam = run_jamming(run)
+        return run_jamming(run)
     except JammingNotFound as e:
         print(f"{label}: no jamming fraction ({e})")
-        jam = None
-    return dict(label=label, path=path, h=h, area=run.area, E=run.youngs_modulus, jam=jam, row_onset=onset(h))
+        return None
 
 
 def pressure(r) -> np.ndarray:
@@ -119,12 +144,15 @@ def end_values(r, vf_common):
                 von_mises_mean_over_E=h["von_mises_mean_over_E"], von_mises_max_over_E=h["von_mises_max_over_E"],
                 mechanical_coordination=h["mechanical_coordination_number"],
                 energy_ratio=h["stabilisation_work"] / np.maximum(h["strain_energy"], 1e-300))
-    jam = r["jam"]
+    jam, full = r["jam"], r["jam_full"]
     row = dict(run=r["label"], steps=len(vf) - 1, newton=int(h["newton_iterations"].sum()),
                newton_past_phi0=None, final_vf=float(vf[-1]), row_onset=float(vf[r["row_onset"]]),
                phi_J=None if jam is None else jam.fraction, phi_J_err=None if jam is None else jam.uncertainty,
                exponent=None if jam is None else jam.exponent,
                transmission=None if jam is None else jam.transmission_fraction,
+               phi_J_whole_history=None if full is None else full.fraction,
+               phi_J_whole_history_err=None if full is None else full.uncertainty,
+               exponent_whole_history=None if full is None else full.exponent,
                smallest_step=float(h["step_size"][1:].min()))
     for k, v in cols.items():
         row[f"end_{k}"] = float(v[-1])
@@ -167,6 +195,25 @@ def figure(runs, pairs_eq, pairs_al, phi0, path: Path):
     fig.savefig(path, dpi=120)
 
 
+def side_by_side(rows: list[dict]) -> list[dict]:
+    """One row per view and band with every pair's max / mean abs difference, and the ratio of the
+    first pair's mean abs difference to the second's (the bias-to-noise ratio when the pairs are
+    alpha / 4 - alpha and half step - default)."""
+    out: dict[tuple, dict] = {}
+    pairs = list(dict.fromkeys(r["pair"] for r in rows))
+    for r in rows:
+        row = out.setdefault((r["view"], r["lo"], r["hi"]), dict(view=r["view"], lo=r["lo"], hi=r["hi"]))
+        row[f"{r['pair']}: max abs %"] = round(r["max_abs_pct"], 3)
+        row[f"{r['pair']}: mean abs %"] = round(r["mean_abs_pct"], 3)
+        row[f"{r['pair']}: rows"] = r["rows"]
+    for row in out.values():
+        if len(pairs) >= 2 and all(f"{p}: mean abs %" in row for p in pairs[:2]):
+            m0, m1 = row[f"{pairs[0]}: mean abs %"], row[f"{pairs[1]}: mean abs %"]
+            row["mean abs ratio (first / second pair)"] = round(m0 / m1, 2) if m1 > 0 else None
+    keys = list(dict.fromkeys(k for row in out.values() for k in row))
+    return [{k: row.get(k) for k in keys} for row in out.values()]
+
+
 def write_csv(path: Path, rows: list[dict]):
     with path.open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
@@ -188,6 +235,8 @@ def main():
     phi0 = max(float(r["h"]["volume_fraction"][r["row_onset"]]) for r in runs)
     vf_end = min(float(r["h"]["volume_fraction"][-1]) for r in runs)
     print(f"phi_0 (latest row onset: bottom > plate / 2 from there on) = {phi0:.4f}; common end {vf_end:.4f}")
+    for r in runs:  # phi_J on the histories cut at the common end (the onset-aligned view), and on all rows
+        r["jam"], r["jam_full"] = jamming(r, vf_end), jamming(r)
     rows, eq, al = [], [], []
     for la, lb in pairs:
         a, b = by[la], by[lb]
@@ -218,8 +267,12 @@ def main():
         print(f"  {b['run']:10s} {b['lo']:.4f}-{b['hi']:.4f}: |plate - bottom| / plate max {b['plate_bottom_max_pct']:.3f} %, "
               f"balance {b['balance_residual_max']:.1e}, stab / strain energy max {b['energy_ratio_max']:.2e} "
               f"(after phi_0 {b['energy_ratio_after_onset_max']:.2e}), Newton {b['newton']} ({b['rows']} rows)")
+    wide = side_by_side(rows) if rows else []
+    for w in wide:
+        print("  " + ", ".join(f"{k} {v}" for k, v in w.items()))
     if args.table and rows:
-        write_csv(args.table, rows)
+        write_csv(args.table, wide)
+        write_csv(args.table.with_name(args.table.stem + "_long.csv"), rows)
     if args.runs_table:
         write_csv(args.runs_table, run_rows)
         write_csv(args.runs_table.with_name(args.runs_table.stem + "_bands.csv"), band_rows)
