@@ -48,12 +48,13 @@ from fem_app.study.jamming import JammingNotFound, run_jamming  # noqa: E402
 BANDS = (0.0, 0.005, 0.01, 0.02, 0.035, 0.05, 0.065, 0.08, 0.2)  # volume fraction past phi_0 / phi_J
 
 
-def load(spec: str) -> dict:
-    """One run ``LABEL=DIR``: its history columns, area, modulus and row onset."""
+def load(spec: str, box=None, youngs_modulus=None) -> dict:
+    """One run ``LABEL=DIR``: its history columns, area, modulus and row onset (``box``,
+    ``youngs_modulus``: for a running run that has no summary.json yet)."""
     label, _, path = spec.partition("=")
     if not path:
         raise SystemExit(f"compare_histories: error: run '{spec}' is not LABEL=DIR")
-    run = read_run(Path(path))
+    run = read_run(Path(path), box=box, youngs_modulus=youngs_modulus)
     h = history(Path(path))
     return dict(label=label, path=path, run=run, h=h, area=run.area, E=run.youngs_modulus, row_onset=onset(h))
 
@@ -107,7 +108,7 @@ def bands(x0: float, x_max: float):
 def pair_rows(view, a, b, x, rel, x0, x_max):
     rows = []
     for lo, hi in bands(x0, x_max):
-        m = (x >= lo) & ((x < hi) | (hi == x_max))
+        m = (x >= lo) & ((x < hi) | ((hi == x_max) & (x <= hi + 1e-12)))
         if m.any():
             rows.append(dict(view=view, pair=f"{b['label']} - {a['label']}", lo=round(lo, 4), hi=round(hi, 4),
                              rows=int(m.sum()), max_abs_pct=float(np.abs(rel[m]).max() * 100),
@@ -123,7 +124,7 @@ def run_band_rows(r, phi0, x_max):
     i0 = int(np.argmax(vf >= phi0))
     out = []
     for lo, hi in bands(phi0, x_max):
-        m = (vf >= lo) & ((vf < hi) | (hi == x_max)) & (plate > 0)
+        m = (vf >= lo) & ((vf < hi) | ((hi == x_max) & (vf <= hi + 1e-12))) & (plate > 0)
         if not m.any():
             continue
         gap = np.abs(plate[m] - bottom[m]) / plate[m]
@@ -132,7 +133,8 @@ def run_band_rows(r, phi0, x_max):
         after = (work[m] - work[i0]) / np.maximum(energy[m], 1e-300)
         out.append(dict(run=r["label"], lo=round(lo, 4), hi=round(hi, 4), rows=int(m.sum()),
                         plate_bottom_max_pct=float(gap.max() * 100), balance_residual_max=float(bal.max()),
-                        energy_ratio_max=float(ratio.max()), energy_ratio_after_onset_max=float(after.max()),
+                        energy_ratio_max=float(ratio.max()), energy_ratio_band_end=float(ratio[-1]),
+                        energy_ratio_after_onset_band_end=float(after[-1]),
                         newton=int(h["newton_iterations"][m].sum())))
     return out
 
@@ -228,8 +230,11 @@ def main():
     ap.add_argument("--table", type=Path, help="CSV of the pairwise differences per band")
     ap.add_argument("--runs-table", type=Path, help="CSV per run (whole run, and per band)")
     ap.add_argument("--figure", type=Path)
+    ap.add_argument("--box", type=float, nargs=3, help="container sides (default: each run's summary.json)")
+    ap.add_argument("--youngs-modulus", type=float, help="E (default: each run's summary.json)")
     args = ap.parse_args()
-    runs = [load(s) for s in args.runs]
+    box = tuple(args.box) if args.box else None
+    runs = [load(s, box, args.youngs_modulus) for s in args.runs]
     by = {r["label"]: r for r in runs}
     pairs = [p.split(":") for p in args.pair] or [[runs[0]["label"], r["label"]] for r in runs[1:]]
     phi0 = max(float(r["h"]["volume_fraction"][r["row_onset"]]) for r in runs)
@@ -265,8 +270,8 @@ def main():
                                             for k, v in e.items() if k != "run"))
     for b in band_rows:
         print(f"  {b['run']:10s} {b['lo']:.4f}-{b['hi']:.4f}: |plate - bottom| / plate max {b['plate_bottom_max_pct']:.3f} %, "
-              f"balance {b['balance_residual_max']:.1e}, stab / strain energy max {b['energy_ratio_max']:.2e} "
-              f"(after phi_0 {b['energy_ratio_after_onset_max']:.2e}), Newton {b['newton']} ({b['rows']} rows)")
+              f"balance {b['balance_residual_max']:.1e}, stab / strain energy max {b['energy_ratio_max']:.2e}, "
+              f"at the band's end {b['energy_ratio_band_end']:.2e} (work after phi_0 {b['energy_ratio_after_onset_band_end']:.2e}), Newton {b['newton']} ({b['rows']} rows)")
     wide = side_by_side(rows) if rows else []
     for w in wide:
         print("  " + ", ".join(f"{k} {v}" for k, v in w.items()))
