@@ -11,7 +11,7 @@ ARGS = {
     "alpha4": ["--regularisation", "2.5e-3"],
 }
 HYST = 0.008
-STOP_AT = datetime(2026, 12, 22, 4, 15, tzinfo=timezone.utc)
+STOP_AT = datetime(2026, 12, 22, 4, 20, tzinfo=timezone.utc)
 env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
            OMPI_MCA_ess_singleton_isolated="1", OMP_NUM_THREADS="1", MPLBACKEND="Agg")
 
