@@ -253,7 +253,7 @@ def main():
             xb = b["h"]["volume_fraction"] - b["jam"].fraction
             x0 = max(float(a["h"]["volume_fraction"][a["row_onset"]]) - a["jam"].fraction,
                      float(b["h"]["volume_fraction"][b["row_onset"]]) - b["jam"].fraction, 0.0)
-            xe = min(vf_end - a["jam"].fraction, vf_end - b["jam"].fraction)
+            xe = min(vf_end - r["jam"].fraction for r in runs if r["jam"] is not None)  # same bands for every pair
             x, rel = relative(a, b, xa, xb, x0)
             al.append((f"{lb} - {la}", x, rel))
             rows += pair_rows("onset aligned (phi - phi_J)", a, b, x, rel, 0.0, xe)
