@@ -54,7 +54,11 @@ class PrecompactConfig:
     max_strain_increment: float = 0.02  # while the bed is not loaded
     growth: float = 1.5  # increment growth factor after an unloaded relaxed state
     relax_tolerance: float = 1.0e-2  # relaxed when mean |net force| / mean contact force is below this
-    max_relax_steps: int = 8000
+    max_relax_steps: int = 50000  # a safety cap: relaxations end free, balanced or at rest (cap ends are counted)
+    # at rest (relaxed although unbalanced): the displacements over successive windows of rest_window steps,
+    # extrapolated geometrically, bound the motion still to come below rest_tolerance x half the noise overlap
+    rest_window: int = 1000
+    rest_tolerance: float = 1.0
     check_every: int = 25  # time steps between relaxation checks
     load_threshold: float = 1.0e-5  # loaded bottom: p_bottom d / k_n above this
     overlap_limit: float = 0.0025  # stop before an overlap exceeds this fraction of the smallest semi-axis
@@ -96,6 +100,8 @@ class PrecompactConfig:
         require(self.growth >= 1, f"{s}.growth", "must be >= 1")
         require(self.relax_tolerance > 0, f"{s}.relax_tolerance", "must be > 0")
         require(self.max_relax_steps >= 1, f"{s}.max_relax_steps", "must be >= 1")
+        require(self.rest_window >= 1, f"{s}.rest_window", "must be >= 1 (time steps)")
+        require(self.rest_tolerance >= 0, f"{s}.rest_tolerance", "must be >= 0 (0: no rest test)")
         require(self.check_every >= 1, f"{s}.check_every", "must be >= 1")
         require(self.load_threshold > 0, f"{s}.load_threshold", "must be > 0")
         require(0 < self.overlap_limit < 0.1, f"{s}.overlap_limit", "must lie in (0, 0.1)")

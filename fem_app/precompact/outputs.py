@@ -4,7 +4,7 @@
   (pressures force / area; ``volume_fraction`` true particle volume over ``Lx Ly H``;
   ``kinetic_energy`` at the end of the relaxation, before the quench; ``unbalanced_force``
   mean |net force| / mean contact force; ``max_overlap`` over the smallest semi-axis;
-  ``relax_end`` 0 free, 1 balanced, 2 step cap; ``loaded`` the jamming criterion's test).
+  ``relax_end`` 0 free, 1 balanced, 2 step cap, 3 at rest; ``loaded`` the jamming criterion's test).
 * ``summary.json``: the outcome (see :func:`fem_app.precompact.runner.run_precompact`).
 * ``frames/frame_NNNNN.vtu`` + ``precompact.pvd``: particle surfaces every
   ``frames_every`` increments (ParaView time series, time = increment).

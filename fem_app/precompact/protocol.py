@@ -8,22 +8,39 @@ One increment (uniaxial, strain controlled):
    plate and the result does not depend on a wave speed (the remap is the uniaxial version
    of the homogeneous compression of the jamming literature, e.g. O'Hern et al., Phys.
    Rev. E 68, 011306, 2003).
-2. Relaxation. Damped dynamics (:mod:`.engine`, plate and walls at rest) until either no
-   contact force is above the noise, ``f_n / (k_n d) < load_threshold`` (the bed is not
-   jammed: the overlaps the remap made have been removed),
-   or the bed is in equilibrium, mean |net force| (over the particles that touch something,
-   :func:`.observables.unbalanced_force_ratio`) / mean contact force below ``relax_tolerance``, or ``max_relax_steps`` steps have passed. Then every velocity is
-   set to zero (quench), so each recorded state is at rest and the damping forces, which
-   vanish at rest, hold nothing.
+2. Relaxation. Damped dynamics (:mod:`.engine`, plate and walls at rest) until one of:
+   *free*, no contact force above the noise, ``f_n / (k_n d) < load_threshold`` (the bed is
+   not jammed: the overlaps the remap made have been removed); *balanced*, mean |net force|
+   (over the particles that touch something, :func:`.observables.unbalanced_force_ratio`) /
+   mean contact force below ``relax_tolerance``; *at rest*, the motion still to come cannot
+   change a contact force by more than ``rest_tolerance`` x the noise force (below); or the
+   step cap ``max_relax_steps``, a safety net whose ends are counted (``relax_end`` 2 in the
+   history, ``relaxations_at_cap`` and ``cap_relaxations_deciding_jamming`` in the summary),
+   not a stopping rule. Then every velocity is set to zero (quench), so each recorded state
+   is at rest and the damping forces, which vanish at rest, hold nothing.
+
+   At rest. ``D_k`` is the largest surface displacement of a particle over the k-th window of
+   ``rest_window`` steps, ``max_i |dx_i| + a_i theta_i`` (a_i the largest semi-axis, theta_i
+   the rotation angle; :func:`surface_displacement`). If the last three windows decay,
+   ``D_(k-2) > D_(k-1) > D_k``, with ``r`` the larger of the two ratios, a geometric decay moves
+   every surface point by at most ``R_k = D_k r / (1 - r)`` more (:func:`remaining_motion`).
+   A contact's overlap changes by at most twice that, so the state is at rest when
+   ``max(D_k, R_k) < rest_tolerance x load_threshold x d / 2``: no contact force can change
+   by more than ``rest_tolerance`` x the noise force ``load_threshold k_n d`` that decides
+   *free* and *loaded*. A creep at a steady rate (contacts sliding at the Coulomb limit) has
+   ``r = 1`` and never passes, however slow; a transient that decays into a steady creep has
+   one ratio near 1 and does not pass either. Unbalanced force alone cannot tell these apart:
+   near jamming the relaxations decay exponentially with mean |net force| / mean contact force
+   of 0.03-0.1 throughout (measured, docs/precompact.md).
 
 The increment ``de`` is adaptive: it grows by ``growth`` after every unloaded state up
 to ``max_strain_increment``; a state that comes out loaded after an increment larger than
 ``strain_increment`` is discarded, the last unloaded state restored, and the bed is
 compressed again with ``de = strain_increment``. So every loaded state is approached in
-steps of ``strain_increment``, which, with ``relax_tolerance`` and ``max_relax_steps``, is
-the protocol's rate parameter (quasi-static when halving the first two and doubling the
-third changes nothing: ``rate_check``). A relaxation stopped by the step cap (near
-jamming the relaxation slows down) is classified by its pressure like the others.
+steps of ``strain_increment``, which is the protocol's rate parameter, together with
+``relax_tolerance`` and ``rest_tolerance`` (quasi-static
+when halving the three changes nothing: ``rate_check``, which also doubles the cap). A
+relaxation stopped by the step cap is classified by its pressure like the others, and counted.
 
 Loaded: the bottom pressure of the relaxed state exceeds the noise,
 ``p_bottom d / k_n > load_threshold`` (d the mean volume-equivalent diameter; an unjammed
@@ -73,7 +90,7 @@ HISTORY_COLUMNS = (
     "side_wall_pressure", "mean_wall_pressure", "coordination_number", "mechanical_coordination_number", "rattler_fraction",
     "kinetic_energy", "unbalanced_force", "max_overlap", "strain_increment", "relax_steps", "relax_end", "loaded",
 )
-RELAX_ENDS = {"free": 0, "balanced": 1, "cap": 2}
+RELAX_ENDS = {"free": 0, "balanced": 1, "cap": 2, "rest": 3}
 
 
 @dataclasses.dataclass
@@ -126,12 +143,54 @@ def load_key(cfg: PrecompactConfig) -> str:
     return "mean_wall_pressure" if cfg.protocol == "isotropic" else "bottom_pressure"
 
 
-def relax(s: State, p: LawParams, cfg: PrecompactConfig, pressure_scale: float) -> tuple[int, str]:
-    """Damped dynamics until free, balanced or the step cap (module docstring); then quench."""
+def surface_displacement(x: np.ndarray, q: np.ndarray, x0: np.ndarray, q0: np.ndarray, amax: np.ndarray) -> float:
+    """Bound on the largest displacement of a surface point between two states: max_i |x_i - x0_i| + a_i theta_i.
+
+    ``theta_i`` is the angle of the rotation ``q_i q0_i^-1`` (taken from its vector part,
+    ``sin(theta / 2)``, which keeps small angles exact) and ``a_i`` the largest semi-axis: a
+    surface point at distance <= a_i from the centre moves by at most the chord a_i theta_i.
+    """
+    vec = q0[:, :1] * q[:, 1:] - q[:, :1] * q0[:, 1:] - np.cross(q[:, 1:], q0[:, 1:])
+    angle = 2.0 * np.arcsin(np.clip(np.linalg.norm(vec, axis=1), 0.0, 1.0))
+    return float(np.max(np.linalg.norm(x - x0, axis=1) + amax * angle))
+
+
+def remaining_motion(displacements: list[float]) -> float:
+    """Motion still to come if the window displacements ``D`` decay geometrically: ``D_k r / (1 - r)``.
+
+    ``r`` is the larger of the last two ratios ``D_k / D_(k-1)`` and ``D_(k-1) / D_(k-2)``: two
+    ratios, so that a transient decaying into a steady creep (one ratio below 1, the next 1) is
+    not mistaken for a decay. Infinite with fewer than three windows, if the motion has not
+    fallen over both windows (``r >= 1``; a steady creep has ``r = 1`` and never passes), or
+    if the last window alone moved more than the bound; 0 if nothing moved in the last window.
+    """
+    if len(displacements) < 3:
+        return math.inf
+    d2, d1, d0 = displacements[-3:]
+    if d0 == 0.0:
+        return 0.0
+    if not (d0 < d1 < d2):
+        return math.inf
+    r = max(d0 / d1, d1 / d2)
+    return max(d0, d0 * r / (1.0 - r))
+
+
+def relax(s: State, p: LawParams, cfg: PrecompactConfig, pressure_scale: float) -> tuple[int, str, float]:
+    """Damped dynamics until free, balanced, at rest or the step cap (module docstring); then quench.
+
+    Returns (time steps, how it ended, kinetic energy before the quench).
+    """
     steps = 0
     end = "cap"
+    d = p.kn / pressure_scale
     # free: every contact force below the noise, f_n / (k_n d) < load_threshold
-    f_free = cfg.load_threshold * p.kn * p.kn / pressure_scale
+    f_free = cfg.load_threshold * p.kn * d
+    # at rest: the motion still to come cannot change a contact force by rest_tolerance x the noise force
+    # (a contact's overlap changes by at most twice the largest surface displacement)
+    rest_limit = 0.5 * cfg.rest_tolerance * cfg.load_threshold * d
+    amax = s.axes.max(axis=1)
+    ref_x, ref_q = s.x.copy(), s.q.copy()
+    windows, next_window = [], cfg.rest_window
     if cfg.minimiser == "fire":
         start_fire(s, p)
     while steps < cfg.max_relax_steps:
@@ -142,9 +201,17 @@ def relax(s: State, p: LawParams, cfg: PrecompactConfig, pressure_scale: float) 
         if obs.unbalanced_force_ratio(s) < cfg.relax_tolerance:
             end = "balanced"
             break
+        if steps >= next_window:
+            windows.append(surface_displacement(s.x, s.q, ref_x, ref_q, amax))
+            if remaining_motion(windows) < rest_limit:
+                end = "rest"
+                break
+            ref_x, ref_q = s.x.copy(), s.q.copy()
+            next_window = steps + cfg.rest_window
+    ke = kinetic_energy(s)
     stop_fire(s)
     quench(s)
-    return steps, end
+    return steps, end, ke
 
 
 def measure(s: State, p: LawParams, cfg: PrecompactConfig, pressure_scale: float, c_min: float,
@@ -183,8 +250,8 @@ def compact(s: State, p: LawParams, cfg: PrecompactConfig, pressure_scale: float
         target_h = particle_volume / (scale_of_h * cfg.final_volume_fraction)
     if ps is None:
         ps = ProtocolState(de=cfg.strain_increment)
-        steps, end = relax(s, p, cfg, pressure_scale)  # the input packing at rest (it may carry small overlaps)
-        row = measure(s, p, cfg, pressure_scale, c_min, ps, 0.0, steps, end, 0.0)
+        steps, end, ke = relax(s, p, cfg, pressure_scale)  # the input packing at rest (it may carry small overlaps)
+        row = measure(s, p, cfg, pressure_scale, c_min, ps, 0.0, steps, end, ke)
         ps.rows.append(row)
         if not row["loaded"]:
             ps.snapshot = snapshot(s)
@@ -204,8 +271,7 @@ def compact(s: State, p: LawParams, cfg: PrecompactConfig, pressure_scale: float
             remap_isotropic(s, new_h)
         else:
             remap(s, new_h)
-        steps, end = relax(s, p, cfg, pressure_scale)
-        ke = kinetic_energy(s)
+        steps, end, ke = relax(s, p, cfg, pressure_scale)
         ps.increment += 1
         row = measure(s, p, cfg, pressure_scale, c_min, ps, de, steps, end, ke)
         coarse = de > cfg.strain_increment * (1 + 1e-9)
@@ -268,6 +334,19 @@ def jamming_estimate(rows: list[dict], start: int | None) -> tuple[float, float]
     return 0.5 * (phi_u + phi_l), 0.5 * (phi_l - phi_u)
 
 
+def inertia_number_bound(row: dict, dt: float, d: float, density: float, key: str = "bottom_pressure") -> float:
+    """Upper bound on the inertia number of one increment, ``I = eps_dot d sqrt(rho / P)`` (GDR MiDi, Eur. Phys. J. E 14, 341, 2004).
+
+    The increment's strain ``de`` is applied by the remap and relaxed over ``relax_steps`` steps of at
+    least ``dt`` each (FIRE adapts the step between dt and 5 dt), so the mean strain rate is at most
+    ``de / (relax_steps dt)``; ``P`` is the row's load pressure (``key``). nan if P <= 0 or de = 0.
+    """
+    pressure, de, n = row[key], row["strain_increment"], row["relax_steps"]
+    if not (pressure > 0 and de > 0 and n > 0):
+        return float("nan")
+    return de / (n * dt) * d * math.sqrt(density / pressure)
+
+
 def jamming_analysis(rows: list[dict], cfg: PrecompactConfig, pressure_scale: float) -> dict[str, Any]:
     """phi_J with its resolution and criterion variants (module docstring)."""
     start = jamming_run_start(rows)
@@ -283,6 +362,8 @@ def jamming_analysis(rows: list[dict], cfg: PrecompactConfig, pressure_scale: fl
     st = jamming_run_start(rows, test=lambda r: r["rattler_fraction"] < 1.0)
     backbone = jamming_estimate(rows, st)[0]
     z_at = rows[start] if start is not None else None
+    ends = [r["relax_end"] for r in rows]
+    deciding = ends[max(0, start - 1):] if start is not None else []
     return {
         "jamming_volume_fraction": phi,
         "jamming_resolution": res,
@@ -293,4 +374,10 @@ def jamming_analysis(rows: list[dict], cfg: PrecompactConfig, pressure_scale: fl
         "coordination_at_jamming": None if z_at is None else z_at["coordination_number"],
         "mechanical_coordination_at_jamming": None if z_at is None else z_at["mechanical_coordination_number"],
         "rattler_fraction_at_jamming": None if z_at is None else z_at["rattler_fraction"],
+        # relaxations stopped by the step cap are not relaxed: how many, and how many of them among the
+        # states that decide phi_J (the last unloaded one and the final loaded run)
+        "relaxations": len(rows),
+        "relaxations_at_cap": ends.count(RELAX_ENDS["cap"]),
+        "relaxations_at_rest": ends.count(RELAX_ENDS["rest"]),
+        "cap_relaxations_deciding_jamming": deciding.count(RELAX_ENDS["cap"]),
     }

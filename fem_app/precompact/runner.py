@@ -28,7 +28,7 @@ from .handover import handover_packing
 from .checkpoint import load_checkpoint, save_checkpoint
 from .core_fraction import core_box, sphere_core_fraction
 from .outputs import CHECKPOINT, write_frame, write_history, write_summary
-from .protocol import ProtocolState, compact, jamming_analysis
+from .protocol import ProtocolState, compact, inertia_number_bound, jamming_analysis, load_key
 
 HANDOVER_TOLERANCE = 0.005  # largest volume-fraction change the overlap removal may cause
 
@@ -203,17 +203,24 @@ def run_precompact(packing: Packing, cfg: PrecompactConfig, directory: Path, *, 
     if cfg.rate_check:
         fine = dataclasses.replace(cfg, strain_increment=0.5 * cfg.strain_increment,
                                    relax_tolerance=0.5 * cfg.relax_tolerance,
+                                   rest_tolerance=0.5 * cfg.rest_tolerance,
                                    max_relax_steps=2 * cfg.max_relax_steps, frames_every=0)
         _s2, ps2, _, _ = compaction(packing, fine)
         jam2 = jamming_analysis(ps2.rows, fine, scale)
         rate = {"strain_increment": fine.strain_increment, "relax_tolerance": fine.relax_tolerance,
                 "max_relax_steps": fine.max_relax_steps, "steps": int(_s2.steps),
                 "jamming_volume_fraction": jam2["jamming_volume_fraction"],
+                "relaxations_at_cap": jam2["relaxations_at_cap"],
+                "cap_relaxations_deciding_jamming": jam2["cap_relaxations_deciding_jamming"],
                 "difference": jam2["jamming_volume_fraction"] - jam["jamming_volume_fraction"]}
     parts = [jam["jamming_resolution"], jam["jamming_criterion_spread"]]
     if rate is not None:
         parts.append(abs(rate["difference"]))
     uncertainty = max((v for v in parts if math.isfinite(v)), default=float("nan"))
+    inertia = float("nan")
+    if jam["jamming_row"] is not None:
+        inertia = inertia_number_bound(ps.rows[jam["jamming_row"]], p.dt, mean_diameter(packing.outer_axes),
+                                       cfg.density, load_key(cfg))
 
     final_phi = obs.volume_fraction(s)
     out, shrink = handover_packing(packing, s.x, s.q, s.box, cfg.gap)
@@ -230,6 +237,7 @@ def run_precompact(packing: Packing, cfg: PrecompactConfig, directory: Path, *, 
         **jam,
         "jamming_uncertainty": uncertainty,
         "rate_check": rate,
+        "inertia_number_at_jamming": inertia,
         "bulk_jamming_volume_fraction": bulk,
         **core,
         "protocol": cfg.protocol,
