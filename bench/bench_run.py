@@ -86,8 +86,12 @@ def bench(count: int, args, comm) -> dict:
                          regularisation=args.regularisation, steps=40, easy_iterations=8, grow_factor=2.0,
                          max_step=args.max_step,
                          linear_solver=args.linear_solver, factor_reuse=bool(args.factor_reuse),
-                         fields_every=10**6, contact_pass_rtol=1e-2, contact_pass_iterations=1, contact_max_passes=12,
-                         snes_rtol=1e-8, line_search=args.line_search, petsc_options=_lu_options(args, comm))
+                         fields_every=10**6, contact_pass_rtol=args.contact_pass_rtol,
+                         contact_pass_iterations=args.contact_pass_iterations, contact_max_passes=args.contact_max_passes,
+                         contact_first_pass_factor=args.first_pass_factor,
+                         contact_first_pass_iterations=args.first_pass_iterations,
+                         snes_rtol=args.snes_rtol, line_search=args.line_search,
+                         petsc_options=_lu_options(args, comm) + tuple(args.petsc_option))
     if resume:  # the call this one continues may have been interrupted: count its time now
         _record_interrupted(out, _read_summary(out, comm), comm)
     t0 = time.perf_counter()
@@ -167,8 +171,18 @@ def main():
     ap.add_argument("--factor-reuse", type=int, default=1, choices=(0, 1), help="keep LU factorisations (1, default)")
     ap.add_argument("--max-step", type=float, default=0.0125,
                     help="largest load step (fraction of the travel; steps of 0.025 moved the 50-particle final force by 8 %%)")
-    ap.add_argument("--line-search", default="bt", choices=("bt", "l2", "basic"),
+    ap.add_argument("--line-search", default="bt", choices=("bt", "l2", "basic", "cp"),
                     help="SNES line search (bt: 1 cut attempt instead of 10 on the 50-particle bed)")
+    ap.add_argument("--contact-pass-rtol", type=float, default=1e-2, help="compress.contact_pass_rtol")
+    ap.add_argument("--contact-pass-iterations", type=int, default=1, help="compress.contact_pass_iterations")
+    ap.add_argument("--contact-max-passes", type=int, default=12, help="compress.contact_max_passes")
+    ap.add_argument("--first-pass-factor", type=float, default=0.1,
+                    help="compress.contact_first_pass_factor (first pass solved to this x contact_pass_rtol x R0)")
+    ap.add_argument("--first-pass-iterations", type=int, default=0,
+                    help="compress.contact_first_pass_iterations (1: search after every Newton iteration)")
+    ap.add_argument("--snes-rtol", type=float, default=1e-8, help="compress.snes_rtol")
+    ap.add_argument("--petsc-option", action="append", default=[], metavar="'NAME VALUE'",
+                    help="extra compress.petsc_options entry (repeatable), e.g. 'snes_lag_jacobian 2'")
     ap.add_argument("--max-steps", type=int, default=None)
     ap.add_argument("--resume", action="store_true", help="continue runs from their checkpoints in --output")
     ap.add_argument("--seed", type=int, default=1)

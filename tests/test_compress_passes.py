@@ -37,13 +37,14 @@ class _Refiner:
         return (self.again.pop(0) if self.again else False), False
 
 
-def _solver(script, again, pass_rtol=1e-2, cap=1, max_passes=12):
+def _solver(script, again, pass_rtol=1e-2, cap=1, max_passes=12, first_factor=PASS_INNER_FACTOR, first_cap=0):
     """A NewtonSolver without PETSc objects: ``script`` is a list of (ok, residual history)
     handed out by successive solves; ``calls`` records (max_it, pass_atol, first_pass_rtol)."""
     s = object.__new__(NewtonSolver)
     s.problem = SimpleNamespace()
     s.cfg = SimpleNamespace(contact_max_passes=max_passes, contact_pass_rtol=pass_rtol,
-                            contact_pass_iterations=cap, snes_stagnation=8)
+                            contact_pass_iterations=cap, snes_stagnation=8,
+                            contact_first_pass_factor=first_factor, contact_first_pass_iterations=first_cap)
     s.contributions = [_Refiner(again)]
     s.snes = _Snes()
     s.begin_step = lambda: None
@@ -162,3 +163,41 @@ def test_the_last_pass_allowed_is_finished_without_the_cap():
     assert ok and s.passes == 3 and its == 1 + 1 + 1 + 2
     assert [c[0] for c in s.calls] == [50, 1, 1, 50]
     assert s.pass_histories[-1].tolist() == [2e-2, 1e-2, 1e-3, 1e-4]
+
+
+def test_the_first_pass_tolerance_follows_contact_first_pass_factor():
+    # factor 1: the first pass is solved to contact_pass_rtol x R0 itself; the later passes
+    # keep PASS_INNER_FACTOR x contact_pass_rtol x R0
+    s = _solver([(True, [1.0, 5e-3]), (True, [4e-2, 2e-2]), (True, [6e-3, 1e-3])], again=[True, True],
+                first_factor=1.0)
+    ok, its, _ = s.solve()
+    assert ok and s.passes == 3 and its == 3
+    assert s.calls[0] == (50, None, 1e-2)
+    assert s.calls[1][:2] == (1, pytest.approx(PASS_INNER_FACTOR * 1e-2))
+
+
+def test_a_first_pass_cap_searches_after_every_iteration():
+    # contact_first_pass_iterations = 1: the first pass too stops after one Newton iteration
+    # that lowered the residual and the projections are searched again (passes merged with
+    # Newton); the passes end once one starts below contact_pass_rtol x R0
+    s = _solver([(False, [1.0, 0.3]), (False, [0.3, 0.05]), (True, [8e-3, 1e-3])], again=[True, True],
+                first_cap=1)
+    ok, its, _ = s.solve()
+    assert ok and s.passes == 3 and its == 3
+    assert [c[0] for c in s.calls] == [1, 1, 1]
+    assert s.snes.getTolerances()[3] == 50  # restored after the solve
+
+
+def test_a_capped_first_pass_that_raised_the_residual_is_solved_on_uncapped():
+    s = _solver([(False, [1.0, 2.0]), (True, [2.0, 0.1, 1e-3]), (True, [5e-3, 1e-3])], again=[True],
+                first_cap=1)
+    ok, its, _ = s.solve()
+    assert ok and [c[0] for c in s.calls] == [1, 50, 1]
+    assert s.pass_histories[0].tolist() == [1.0, 2.0, 0.1, 1e-3] and its == 1 + 2 + 1
+
+
+def test_a_capped_first_pass_after_which_nothing_moved_is_finished_uncapped():
+    s = _solver([(False, [1.0, 0.1]), (True, [0.1, 1e-5, 1e-9])], again=[False], first_cap=1)
+    ok, its, _ = s.solve()
+    assert ok and s.passes == 2 and its == 3
+    assert s.calls[1] == (50, None, None)

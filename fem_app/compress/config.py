@@ -48,6 +48,8 @@ class CompressConfig:
     contact_search_tol: float = 1.0e-3  # projections settled when they move less than this x min cell size
     contact_pass_rtol: float | None = None  # stop passes once a pass starts below this x the step's first residual
     contact_pass_iterations: int | None = None  # Newton iterations per pass after the first at most (0: no limit)
+    contact_first_pass_factor: float = 0.1  # the first pass's Newton stops at this x contact_pass_rtol x R0
+    contact_first_pass_iterations: int = 0  # Newton iterations of the first pass at most (0: no limit; 1: search every iteration)
     # floating-body stabilisation: drag c (u - w), c = alpha E / L^2 (docs/stabilisation.md)
     regularisation: float | None = None  # alpha (None: auto, 1e-2 for beds, 1e-4 for single bodies)
     stabilisation_passes: int = 8  # anchors of the drag per load step at most (proximal-point passes; 1: w = u_prev)
@@ -64,7 +66,7 @@ class CompressConfig:
     # nonlinear / linear solver
     linear_solver: Literal["auto", "gamg", "mumps", "particles"] = "auto"  # auto: particles for beds, else gamg
     factor_reuse: bool = False  # mumps/LU: keep a factorisation over Newton iterations (GMRES on it)
-    line_search: Literal["auto", "l2", "bt", "basic"] = "auto"  # SNES line search (auto: bt for beds, else l2)
+    line_search: Literal["auto", "l2", "bt", "basic", "cp"] = "auto"  # SNES line search (auto: bt for beds, else l2)
     snes_rtol: float | None = None  # (None: auto)
     snes_atol: float = 1.0e-10
     snes_max_it: int = 25
@@ -111,6 +113,10 @@ class CompressConfig:
                 f"{s}.contact_pass_iterations", "must be >= 0 (0: no limit)")
         require(self.contact_pass_rtol is None or self.contact_pass_rtol >= 0, f"{s}.contact_pass_rtol",
                 "must be >= 0 (0: only the search decides)")
+        require(self.contact_first_pass_factor > 0, f"{s}.contact_first_pass_factor",
+                "must be > 0 (1: the first pass to contact_pass_rtol x R0)")
+        require(self.contact_first_pass_iterations >= 0, f"{s}.contact_first_pass_iterations",
+                "must be >= 0 (0: no limit)")
         require(self.regularisation is None or self.regularisation >= 0, f"{s}.regularisation", "must be >= 0")
         require(self.stabilisation_passes >= 1, f"{s}.stabilisation_passes", "must be >= 1 (1: no re-centring)")
         require(self.stabilisation_tol > 0, f"{s}.stabilisation_tol", "must be > 0")

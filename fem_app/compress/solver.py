@@ -328,15 +328,18 @@ class NewtonSolver:
         pass_rtol = cfg.contact_pass_rtol
         self._pass_atol = None
         if refiners and pass_rtol > 0 and max_passes > 1:
-            # the first pass too is re-searched: solve it only as far as the later ones
-            self._first_pass_rtol = PASS_INNER_FACTOR * pass_rtol
+            # the first pass too is re-searched: solve it only to contact_first_pass_factor x
+            # contact_pass_rtol x R0 (0.1: as far as the later ones)
+            self._first_pass_rtol = cfg.contact_first_pass_factor * pass_rtol
         cap = cfg.contact_pass_iterations if refiners else 0
+        first_cap = cfg.contact_first_pass_iterations if refiners and max_passes > 1 else 0
         max_it = self.snes.getTolerances()[3]
         while True:
-            if cap and self.passes == 1:
-                self.snes.setTolerances(max_it=min(cap, max_it))
+            pass_cap = first_cap if self.passes == 0 else cap
+            if self.passes <= 1:  # the first pass's cap, then the later passes' one
+                self.snes.setTolerances(max_it=min(pass_cap, max_it) if pass_cap else max_it)
             ok, its, hist = self._snes_solve()
-            if cap and self.passes >= 1 and not ok and its == cap:
+            if pass_cap and not ok and its == pass_cap:
                 if hist[-1] < hist[0]:
                     ok = True  # a capped pass that lowered the residual: search again from there
                 else:
@@ -344,7 +347,7 @@ class NewtonSolver:
                     # (failing the step here wasted a third of the failed attempts)
                     self.snes.setTolerances(max_it=max_it)
                     ok, more, rest = self._snes_solve()
-                    self.snes.setTolerances(max_it=min(cap, max_it))
+                    self.snes.setTolerances(max_it=min(pass_cap, max_it))
                     its, hist = its + more, np.concatenate([hist, rest[1:]])
             self.passes += 1
             total += its
@@ -390,6 +393,7 @@ class NewtonSolver:
             if finish:
                 # nothing moved after the loose first pass: finish it to the SNES tolerances
                 self._pass_atol = self._first_pass_rtol = None
+                self.snes.setTolerances(max_it=max_it)
                 ok, its, hist = self._snes_solve()
                 self.passes += 1
                 total += its
