@@ -7,7 +7,9 @@ Each SEGMENT_DIR is a ``lever_segment.py`` output (``np1/N50/history.csv``, ``co
 with the reference steps over the same load interval: Newton iterations, contact and
 stabilisation passes per step (means), failed attempts (``no convergence`` in the log), and the
 largest relative difference of the plate and bottom forces, the reference linearly interpolated to
-the segment's loads (``unmatched_steps``: segment steps at a load the reference has no step at).
+the segment's loads (``unmatched_steps``: segment steps at a load the reference has no step at),
+and the largest plate-force difference in units of the reference's stabilisation (drag) force
+|f_s| at that load (below 1: the difference is within the drag the proximal passes left).
 """
 
 import csv
@@ -26,7 +28,7 @@ def main():
     w.writerow(["segment", "first_step", "steps", "unmatched_steps", "newton_per_step", "ref_newton_per_step",
                 "contact_passes_per_step", "ref_contact_passes_per_step", "stab_passes_per_step",
                 "ref_stab_passes_per_step", "failed_attempts", "max_rel_diff_plate_force",
-                "max_rel_diff_bottom_force", "last_load", "cpu_s"])
+                "max_rel_diff_bottom_force", "max_plate_diff_over_ref_drag", "last_load", "cpu_s"])
     for d in sys.argv[2:]:
         d = Path(d)
         run = d / "np1" / "N50"
@@ -49,13 +51,15 @@ def main():
                     return (1 - f) * float(a[key]) + f * float(b[key])
             raise ValueError(f"load {x} outside the reference ({loads[0]}..{loads[-1]})")
 
+        drag = max(abs(float(r["plate_force"]) - interp("plate_force", float(r["load"])))
+                   / abs(interp("stabilisation_force_z", float(r["load"]))) for r in seg)
         rel = lambda key: max(abs(float(r[key]) / interp(key, float(r["load"])) - 1) for r in seg)  # noqa: E731
         cpu = re.findall(r"cpu_s ([\d.]+)", (d / "run.log").read_text()) if (d / "run.log").exists() else []
         w.writerow([d.name, start + 1, len(seg), unmatched, f"{mean(seg, 'newton_iterations'):.2f}",
                     f"{mean(ref_seg, 'newton_iterations'):.2f}", f"{mean(seg, 'contact_passes'):.2f}",
                     f"{mean(ref_seg, 'contact_passes'):.2f}", f"{mean(seg, 'stabilisation_passes'):.2f}",
                     f"{mean(ref_seg, 'stabilisation_passes'):.2f}", failed, f"{rel('plate_force'):.2e}",
-                    f"{rel('bottom_force'):.2e}", seg[-1]["load"], cpu[-1] if cpu else ""])
+                    f"{rel('bottom_force'):.2e}", f"{drag:.2f}", f"{float(seg[-1]['load']):.4f}", cpu[-1] if cpu else ""])
 
 if __name__ == "__main__":
     main()
