@@ -176,8 +176,9 @@ def main():
     ap.add_argument("--contact-pass-rtol", type=float, default=1e-2, help="compress.contact_pass_rtol")
     ap.add_argument("--contact-pass-iterations", type=int, default=1, help="compress.contact_pass_iterations")
     ap.add_argument("--contact-max-passes", type=int, default=12, help="compress.contact_max_passes")
-    ap.add_argument("--first-pass-factor", type=float, default=0.1,
-                    help="compress.contact_first_pass_factor (first pass solved to this x contact_pass_rtol x R0)")
+    ap.add_argument("--first-pass-factor", type=float, default=5.0,
+                    help="compress.contact_first_pass_factor (first pass solved to this x contact_pass_rtol x R0; "
+                         "the bed default 5; 0.1 before 2026-12-22)")
     ap.add_argument("--first-pass-iterations", type=int, default=0,
                     help="compress.contact_first_pass_iterations (1: search after every Newton iteration)")
     ap.add_argument("--snes-rtol", type=float, default=1e-8, help="compress.snes_rtol")

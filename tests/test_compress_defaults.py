@@ -30,13 +30,15 @@ def test_every_auto_key_defaults_to_auto_and_resolves_to_its_table_value():
     bed = resolve_auto(cfg, bed=True)
     assert (bed.regularisation, bed.steps, bed.max_step, bed.line_search) == (1e-2, 40, 0.0125, "bt")
     assert (bed.contact_pass_rtol, bed.contact_pass_iterations, bed.contact_max_passes) == (1e-2, 1, 12)
+    assert bed.contact_first_pass_factor == 5.0
     assert (bed.easy_iterations, bed.grow_factor, bed.snes_rtol, bed.linear_solver) == (8, 2.0, 1e-8, "particles")
 
 
 def test_explicit_values_are_kept_whatever_the_problem():
     given = {"regularisation": 1e-3, "steps": 7, "max_step": 0.3, "grow_factor": 1.25, "easy_iterations": 3,
              "line_search": "basic", "linear_solver": "mumps", "contact_pass_rtol": 1e-5,
-             "contact_pass_iterations": 2, "contact_max_passes": 5, "snes_rtol": 1e-7}
+             "contact_pass_iterations": 2, "contact_max_passes": 5, "snes_rtol": 1e-7,
+             "contact_first_pass_factor": 2.0}
     assert set(given) == set(AUTO_VALUES)
     cfg = from_mapping(CompressConfig, {"plate_travel": 0.1, **given}, "compress")
     for bed in (False, True):

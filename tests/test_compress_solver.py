@@ -83,5 +83,5 @@ def test_line_search_reaches_petsc_and_is_checked():
     assert default_petsc_options(resolve_auto(CompressConfig(), bed=True))["snes_linesearch_type"] == "bt"
     cfg = from_mapping(CompressConfig, {"line_search": "bt"}, "compress")
     assert default_petsc_options(resolve_auto(cfg, bed=False))["snes_linesearch_type"] == "bt"
-    with pytest.raises(ConfigError, match=r"'compress.line_search': expected one of 'auto', 'l2', 'bt', 'basic'"):
-        from_mapping(CompressConfig, {"line_search": "cp"}, "compress")
+    with pytest.raises(ConfigError, match=r"'compress.line_search': expected one of 'auto', 'l2', 'bt', 'basic', 'cp'"):
+        from_mapping(CompressConfig, {"line_search": "nleqerr"}, "compress")

@@ -48,7 +48,7 @@ class CompressConfig:
     contact_search_tol: float = 1.0e-3  # projections settled when they move less than this x min cell size
     contact_pass_rtol: float | None = None  # stop passes once a pass starts below this x the step's first residual
     contact_pass_iterations: int | None = None  # Newton iterations per pass after the first at most (0: no limit)
-    contact_first_pass_factor: float = 0.1  # the first pass's Newton stops at this x contact_pass_rtol x R0
+    contact_first_pass_factor: float | None = None  # the first pass's Newton stops at this x contact_pass_rtol x R0 (None: auto)
     contact_first_pass_iterations: int = 0  # Newton iterations of the first pass at most (0: no limit; 1: search every iteration)
     # floating-body stabilisation: drag c (u - w), c = alpha E / L^2 (docs/stabilisation.md)
     regularisation: float | None = None  # alpha (None: auto, 1e-2 for beds, 1e-4 for single bodies)
@@ -113,7 +113,8 @@ class CompressConfig:
                 f"{s}.contact_pass_iterations", "must be >= 0 (0: no limit)")
         require(self.contact_pass_rtol is None or self.contact_pass_rtol >= 0, f"{s}.contact_pass_rtol",
                 "must be >= 0 (0: only the search decides)")
-        require(self.contact_first_pass_factor > 0, f"{s}.contact_first_pass_factor",
+        require(self.contact_first_pass_factor is None or self.contact_first_pass_factor > 0,
+                f"{s}.contact_first_pass_factor",
                 "must be > 0 (1: the first pass to contact_pass_rtol x R0)")
         require(self.contact_first_pass_iterations >= 0, f"{s}.contact_first_pass_iterations",
                 "must be >= 0 (0: no limit)")
@@ -171,6 +172,10 @@ AUTO_VALUES: dict[str, tuple] = {
     "contact_pass_rtol": (1.0e-4, 1.0e-2),
     "contact_pass_iterations": (0, 1),  # beds: one Newton iteration per pass, then search again
     "contact_max_passes": (8, 12),
+    # beds: the first pass only to 5e-2 of the step's first residual (the next search and re-centring
+    # throw the residual back to 1e-1 to 2e-1 of it past jamming): 0.79x Newton iterations near the
+    # onset, 0.95x deep, forces unchanged (bench/README.md, 2026-12-22)
+    "contact_first_pass_factor": (0.1, 5.0),
     "snes_rtol": (1.0e-9, 1.0e-8),
 }
 

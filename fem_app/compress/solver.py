@@ -60,12 +60,15 @@ class Contribution(Protocol):
     converged state (e.g. the contact projections moved), ``pattern_changed`` for a new
     matrix. Passes stop when nothing asks again, when a solve needs no Newton iteration, or
     after ``cfg.contact_max_passes``, or when a pass started with a residual below
-    ``cfg.contact_pass_rtol`` times the first pass's initial residual R0. Every pass is
-    solved only to ``PASS_INNER_FACTOR`` x contact_pass_rtol x R0, the first one too (the
-    projections are re-searched after it anyway, so the quadratic tail of a tighter solve
-    would be spent on projections about to change; fewer Newton iterations and larger steps
-    on the 50-particle benchmark bed: bench/README.md, "Fewer Newton iterations per load
-    step" and "Figures quoted in docstrings"). A first pass after which nothing
+    ``cfg.contact_pass_rtol`` times the first pass's initial residual R0. The passes after the
+    first are solved only to ``PASS_INNER_FACTOR`` x contact_pass_rtol x R0, the first one to
+    ``cfg.contact_first_pass_factor`` x contact_pass_rtol x R0 (the projections are re-searched
+    after it anyway, so the tail of a tighter solve would be spent on projections about to change;
+    fewer Newton iterations and larger steps on the 50-particle benchmark bed: bench/README.md,
+    "Fewer Newton iterations per load step" and "Figures quoted in docstrings"; past jamming the
+    search and the drag's re-centring throw the residual back to 0.1-0.2 R0, so beds stop the
+    first pass at 5e-2 R0: bench/README.md, 2026-12-22). ``cfg.contact_first_pass_iterations`` = k > 0 caps
+    the first pass as the later ones (k = 1: a search after every Newton iteration). A first pass after which nothing
     moved is finished to the SNES tolerances. The later passes run, with
     ``cfg.contact_pass_iterations`` = k > 0,
     for at most k Newton iterations (a capped pass that lowered the residual goes on to the
