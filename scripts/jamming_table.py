@@ -29,13 +29,15 @@ from fem_app.study.paper import paper_jamming
 
 COLUMNS = ("shape", "friction", "seed", "count", "jamming_volume_fraction", "jamming_uncertainty",
            "core_jamming_volume_fraction", "coordination_at_jamming", "mechanical_coordination_at_jamming",
-           "rattler_fraction_at_jamming", "status", "stop_reason", "steps", "wall_time_s")
+           "rattler_fraction_at_jamming", "jamming_threshold_x0.1", "jamming_threshold_x10", "relaxations_at_cap",
+           "cap_relaxations_deciding_jamming", "status", "stop_reason", "steps", "wall_time_s")
 
 
 def rows(results: list[Path]) -> list[dict]:
     out = []
     for base in results:
-        index = {r["name"]: r for r in csv.DictReader(open(base / "index.csv"))}
+        # an unsharded sweep's index.csv, or the index-K-of-N.csv of the shares that ran so far
+        index = {r["name"]: r for f in sorted(base.glob("index*.csv")) for r in csv.DictReader(open(f))}
         for name, r in index.items():
             path = base / "runs" / name / "precompact" / "summary.json"
             if not path.exists():
@@ -50,6 +52,10 @@ def rows(results: list[Path]) -> list[dict]:
                 "coordination_at_jamming": s.get("coordination_at_jamming"),
                 "mechanical_coordination_at_jamming": s.get("mechanical_coordination_at_jamming"),
                 "rattler_fraction_at_jamming": s.get("rattler_fraction_at_jamming"),
+                "jamming_threshold_x0.1": (s.get("jamming_variants") or {}).get("threshold_x0.1"),
+                "jamming_threshold_x10": (s.get("jamming_variants") or {}).get("threshold_x10"),
+                "relaxations_at_cap": s.get("relaxations_at_cap"),
+                "cap_relaxations_deciding_jamming": s.get("cap_relaxations_deciding_jamming"),
                 "status": s["status"], "stop_reason": s.get("stop_reason", ""), "steps": s.get("steps", ""),
                 "wall_time_s": s.get("wall_time_s"),
             })
@@ -120,10 +126,17 @@ def main() -> None:
     a.output.mkdir(parents=True, exist_ok=True)
     write_csv(table, a.output / "jamming.csv")
     figure(table, a.output / "jamming.png")
-    print("shape      friction  runs  box mean +- sd     core mean +- sd   paper")
+    print("| shape | friction | runs | box (mean +- sd) | core | box, x0.1 | box, x10 | paper |")
+    print("|---|---|---|---|---|---|---|---|")
     for shape, f, n, bm, bs, cm, cs in settings(table):
         p = paper_jamming(shape, f)
-        print(f"{shape:10s} {f:8g} {n:5d}  {bm:.4f} +- {bs:.4f}   {cm:.4f} +- {cs:.4f}   {'' if p is None else p}")
+        sel = [r for r in table if r["shape"] == shape and r["friction"] == f]
+        variant = {}
+        for key in ("jamming_threshold_x0.1", "jamming_threshold_x10"):  # mean over the runs that reached it
+            v = [r[key] for r in sel if r[key] is not None]
+            variant[key] = f"{np.mean(v):.3f}" + ("" if len(v) == len(sel) else f" ({len(v)} of {len(sel)})") if v else "-"
+        print(f"| {shape} | {f:g} | {n} | {bm:.4f} +- {bs:.4f} | {cm:.3f} | {variant['jamming_threshold_x0.1']} | "
+              f"{variant['jamming_threshold_x10']} | {'' if p is None else p} |")
 
 
 if __name__ == "__main__":
