@@ -357,9 +357,10 @@ def _protocol_plot(cfg: PipelineConfig, directory: Path, say) -> Path:
     from .study.plots import protocol_figure
 
     dem_summary = read_summary(directory / "precompact")
+    fem = read_run(directory)
     onset = None
     try:
-        onset = run_jamming(read_run(directory)).fraction
+        onset = run_jamming(fem).fraction
     except JammingNotFound as e:
         say(f"FEM onset of load transmission: not found ({e})")
     phi_j, unc = dem_summary.get("jamming_volume_fraction"), dem_summary.get("jamming_uncertainty")
@@ -367,7 +368,7 @@ def _protocol_plot(cfg: PipelineConfig, directory: Path, say) -> Path:
         say(f"FEM onset of load transmission {onset:.4f}; DEM jamming fraction {phi_j:.4f} +- {unc:.4f}"
             f" (both in true particle volume)")
     return protocol_figure(read_dem_history(directory / "precompact" / "history.csv"), dem_summary,
-                           read_run(directory), directory / "protocol.png", title=_title(cfg), fem_onset=onset)
+                           fem, directory / "protocol.png", title=_title(cfg), fem_onset=onset)
 
 
 def _title(cfg: PipelineConfig) -> str:
