@@ -102,3 +102,58 @@ def test_run_jamming_uses_the_bottom_force(tmp_path):
     assert abs(res.fraction - 0.59) <= 0.005
     plate_only = run_jamming(read_run(d), JammingCriterion(measure="plate"))
     assert plate_only.measure == "plate" and plate_only.fraction < 0.57
+
+
+def crossover_history(phi_j: float = 0.562, vf0: float = 0.55, vf1: float = 0.68, step: float = 0.0015):
+    """A rise that steepens towards the onset, as on the 50-particle bed (bench/results/n50-evidence-*):
+    bottom = A d^3 / (1 + (d / 0.01)^1.5), d = (phi - phi_J)_+, exactly zero before the onset (a bed whose
+    bottom touches nothing), 3.5e-6 E at d = 0.003 and ~7e-3 E at 0.68; the plate adds a drag of 2e-5 E.
+    No single power law fits the whole rise, so the fitted onset depends on which decades are fitted."""
+    vf = np.arange(vf0, vf1 + 1e-12, step)
+    d = np.clip(vf - phi_j, 0.0, None)
+    bottom = 125.0 * d ** 3 / (1.0 + (d / 0.01) ** 1.5)
+    drag = 2e-5 * np.exp(np.minimum(vf - phi_j, 0.0) / 0.005)
+    return vf, drag + bottom, bottom
+
+
+def test_onset_does_not_move_with_where_the_run_ends():
+    """A window anchored to the run's peak fitted higher decades of a longer run (0.560 cut vs 0.567 whole
+    on the 50-particle bed); anchored to an absolute floor and a pre-rise baseline, it must not move."""
+    vf, plate, bottom = crossover_history()
+    results = {}
+    for cut in (0.62, 0.64, 0.66, 0.68):
+        m = vf <= cut + 1e-12
+        results[cut] = transmission_jamming(vf[m], plate[m], bottom[m])
+    ref = results[0.68]
+    assert abs(ref.fraction - 0.562) <= 0.003, ref.describe()
+    for cut, res in results.items():
+        assert not res.window_limited, (cut, res.describe())
+        assert res.fraction == pytest.approx(ref.fraction, abs=1e-9), (cut, res.describe())
+        assert res.baseline == 0.0 and res.noise == 0.0
+    # a run that ends before its excess reaches twice the window's top is flagged, not silently moved
+    m = vf <= 0.575
+    short = transmission_jamming(vf[m], plate[m], bottom[m])
+    assert short.window_limited and "compress further" in short.describe()
+
+
+def test_fifty_particle_bed_onset_is_bracketed_and_extent_independent():
+    """The committed 50-particle benchmark histories (serial, default / alpha/4 / half step): cut anywhere
+    past 0.62 the onset is the same, and it lies between the last step with no bottom force and the first
+    with one (within the reported uncertainty)."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "bench" / "results" / "n50-evidence-2026-12-22"
+    for name in ("default", "alpha4", "halfstep"):
+        run = read_run(root / name)
+        vf = run.history.volume_fraction
+        plate, bottom = run.normalised_pressure(), run.normalised_bottom_pressure()
+        fractions = []
+        for cut in (0.62, 0.65, vf[-1]):
+            m = vf <= cut + 1e-12
+            res = transmission_jamming(vf[m], plate[m], bottom[m])
+            assert not res.window_limited, (name, cut)
+            fractions.append(res.fraction)
+        assert max(fractions) - min(fractions) < 1e-9, (name, fractions)
+        first_loaded = vf[np.flatnonzero(bottom > 0)[0]]
+        last_free = vf[vf < first_loaded].max()
+        assert last_free <= res.fraction <= first_loaded + res.uncertainty, (name, res.describe())

@@ -12,21 +12,30 @@ P(phi) = F_plate / (Lx Ly E) as before):
 1. Order the history by phi; smooth P_b with a running median of ``window`` points (shrinking at
    the ends). A median removes isolated spikes and the force oscillations of frictionless runs
    without shifting a monotone rise.
-2. Pre-jamming level: over the first ``baseline_fraction`` of the phi range, the baseline
-   b = median(P_b) and the noise s = 1.4826 MAD(P_b) (the standard deviation for Gaussian noise).
-   The excess pressure is e(phi) = P_smooth(phi) - b.
-3. Rising branch: the lowest trustworthy excess is L_0 = ``threshold`` * max(s, ``noise_floor``
-   * max e); phi_0 = the persistent crossing of L_0 (the phi after which e stays above L_0 to
-   the end of the run, interpolated log-linearly where e > 0). The persistent envelope
-   e*(phi) = min over phi' >= phi of e(phi') is taken at the steps where L_0 <= e* <=
-   min(L_0 10^``decades``, max e / 2) (widened to max e / 2 when that leaves fewer than
-   ``min_fit_points`` steps).
+2. Pre-jamming level: over the first ``baseline_fraction`` of the phi range before the rise
+   (phi <= phi_start + ``baseline_fraction`` (phi_0 - phi_start), phi_0 of step 3, found as a fixed
+   point from the whole range; at least 3 steps), the baseline b = median(P_b) and the noise
+   s = 1.4826 MAD(P_b) (the standard deviation for Gaussian noise). The excess pressure is
+   e(phi) = P_smooth(phi) - b.
+3. Rising branch: the lowest trustworthy excess is L_0 = ``threshold`` * max(s, ``pressure_floor``),
+   the floor an absolute pressure over E (default 1e-6 E): a bottom that carries exactly nothing
+   before the onset has s = 0, and a floor relative to the run's peak would move the fit window
+   with how far the run goes. phi_0 = the persistent crossing of L_0 (the phi after which e stays
+   above L_0 to the end of the run, interpolated log-linearly where e > 0). The persistent
+   envelope e*(phi) = min over phi' >= phi of e(phi') is taken at the steps where
+   L_0 <= e* <= L_top, L_top = L_0 10^``decades``, widened by one decade at a time while that
+   leaves fewer than ``min_fit_points`` steps, and never above max e / 2. Whenever the run's
+   excess reaches 2 L_top, the window, and so phi_J, do not depend on where the run ends; a run
+   that stops earlier is flagged (``window_limited``).
 4. Extrapolate to zero excess: near jamming the pressure of packed elastic bodies rises as a
    power of the overcompression, e = C (phi - phi_J)^beta (beta = 3/2 for Hertzian contacts;
    O'Hern et al., Phys. Rev. E 68, 011306, 2003), i.e. phi = phi_J + (e / C)^(1/beta).
    For each beta of a grid over [``beta_min``, ``beta_max``] this is linear in
    (phi_J, C^(-1/beta)); the beta with the least squared residual over the branch points gives
-   phi_J, which is clipped to [first phi, phi_0].
+   phi_J, which is clipped to [phi_s, phi_0], phi_s the persistent crossing of the noise level s
+   (for s = 0 the last step at which nothing reached the bottom): before phi_s the pressure is
+   within its noise of the baseline, so the rise is not placed there. This can move phi_J up by
+   at most the overcompression at which the rise reaches s.
 5. Load transmission (``measure = "bottom"``): the ratio r = F_bottom / F_plate (running median)
    must rise above ``transmission_ratio`` (1/2) and stay above it to the end of the run; phi_r,
    its persistent crossing, is reported. A run whose bottom never carries most of the plate
@@ -74,8 +83,8 @@ class JammingCriterion:
     window: int = 5
     baseline_fraction: float = 0.25
     threshold: float = 5.0
-    noise_floor: float = 1e-4
-    min_fit_points: int = 12
+    pressure_floor: float = 1e-6   # in units of E: the lowest excess is threshold x max(noise, this)
+    min_fit_points: int = 8
     decades: float = 2.0
     beta_min: float = 1.0
     beta_max: float = 3.0
@@ -89,7 +98,7 @@ class JammingCriterion:
         require(self.window >= 1 and self.window % 2 == 1, f"{s}.window", "must be an odd number >= 1")
         require(0 < self.baseline_fraction < 1, f"{s}.baseline_fraction", "must lie in (0, 1)")
         require(self.threshold > 0, f"{s}.threshold", "must be > 0")
-        require(0 < self.noise_floor < 1, f"{s}.noise_floor", "must lie in (0, 1)")
+        require(0 < self.pressure_floor < 1, f"{s}.pressure_floor", "must lie in (0, 1) (a pressure over E)")
         require(self.min_fit_points >= 3, f"{s}.min_fit_points", "must be >= 3")
         require(self.decades > 0, f"{s}.decades", "must be > 0")
         require(0 < self.beta_min <= self.beta_max, f"{s}.beta_min", "need 0 < beta_min <= beta_max")
@@ -115,6 +124,7 @@ class JammingResult:
     measure: str = "plate"
     start_fraction: float = math.nan    # protocol: first volume fraction of the history
     step: float = math.nan              # protocol: median volume-fraction step
+    window_limited: bool = False        # the fit window reached half the run's peak: phi_J may move if the run goes on
     transmission_fraction: float | None = None   # phi_r: bottom / plate force stays above the ratio from here
     plate_onset: float | None = None    # the same fit on the plate pressure (drag-biased), for comparison
     coordination_fraction: float | None = None
@@ -129,6 +139,8 @@ class JammingResult:
         if self.transmission_fraction is not None:
             text += f", bottom carries over half the plate force from {self.transmission_fraction:.4f}"
         text += f"; protocol: from volume fraction {self.start_fraction:.4f} in steps of {self.step:.2g})"
+        if self.window_limited:
+            text += "; the fit window is cut by the end of the run: compress further for an onset that does not move"
         if self.plate_onset is not None:
             text += f"; plate-pressure fit {self.plate_onset:.4f} (includes the stabilisation drag)"
         if self.coordination_reference is not None and self.coordination_fraction is None:
@@ -211,46 +223,67 @@ def _fit_onset(levels: np.ndarray, crossings: np.ndarray, betas: np.ndarray) -> 
     return phi, beta, math.hypot(se, profile)
 
 
-def _onset(vf: np.ndarray, p: np.ndarray, crit: JammingCriterion, window: int, threshold: float):
-    smooth = running_median(p, window)
-    span = vf[-1] - vf[0]
-    base = vf <= vf[0] + crit.baseline_fraction * span
+def _baseline(vf: np.ndarray, p: np.ndarray, end: float) -> tuple[np.ndarray, float, float]:
+    """Baseline b = median and noise s = 1.4826 MAD of p over vf <= end (at least the first 3 steps)."""
+    base = vf <= end
     if base.sum() < 3:
         base = np.zeros(len(vf), bool)
         base[: min(3, len(vf))] = True
     b = float(np.median(p[base]))
-    s = float(1.4826 * np.median(np.abs(p[base] - b)))
-    excess = smooth - b
-    peak = float(excess.max())
-    if not peak > 0:
-        raise JammingNotFound("the pressure never rises above its pre-jamming level; compress further")
-    low = threshold * max(s, crit.noise_floor * peak)
-    top = min(low * 10.0 ** crit.decades, 0.5 * peak)
-    if top <= 2.0 * low:
+    return base, b, float(1.4826 * np.median(np.abs(p[base] - b)))
+
+
+def _onset(vf: np.ndarray, p: np.ndarray, crit: JammingCriterion, window: int, threshold: float):
+    smooth = running_median(p, window)
+    # The pre-jamming window is the first baseline_fraction of the range before the rise, found as a
+    # fixed point from the whole range: a window tied to the run's end would take in more of the rise
+    # the further the run goes. Shrinking the window lowers b and s, so phi_0 and the window decrease.
+    end = vf[0] + crit.baseline_fraction * (vf[-1] - vf[0])
+    for _ in range(50):
+        base, b, s = _baseline(vf, p, end)
+        excess = smooth - b
+        peak = float(excess.max())
+        if not peak > 0:
+            raise JammingNotFound("the pressure never rises above its pre-jamming level; compress further")
+        low = threshold * max(s, crit.pressure_floor)
+        if 0.5 * peak <= 2.0 * low:
+            raise JammingNotFound(
+                f"the pressure rises only to {peak:.3g} E above its pre-jamming level {b:.3g} E "
+                f"(noise {s:.3g} E), not clearly past jamming; compress further"
+            )
+        first = persistent_crossing(vf, excess, low)
+        if first is None:
+            raise JammingNotFound(
+                "the pressure falls back to its pre-jamming level at the end of the run; compress further")
+        new_end = vf[0] + crit.baseline_fraction * (first - vf[0])
+        if new_end >= end - 1e-12:
+            break
+        end = new_end
+    if vf[base][-1] > vf[0] + 0.5 * (first - vf[0]):
         raise JammingNotFound(
-            f"the pressure rises only to {peak:.3g} E above its pre-jamming level {b:.3g} E "
-            f"(noise {s:.3g} E), not clearly past jamming; compress further"
-        )
-    first = persistent_crossing(vf, excess, low)
-    if first is None:
-        raise JammingNotFound("the pressure falls back to its pre-jamming level at the end of the run; compress further")
-    if first <= vf[0] + crit.baseline_fraction * span * 0.5:
-        raise JammingNotFound(
-            f"the pressure rises already at volume fraction {first:.4f}, inside the pre-jamming window; "
-            "start the compression from a looser packing or lower baseline_fraction"
+            f"the pressure rises already at volume fraction {first:.4f}, too close to the start of the run "
+            f"({vf[0]:.4f}) to measure its pre-jamming level; start the compression from a looser packing"
         )
     # the persistent envelope: the lowest excess from each step to the end of the run
     envelope = np.minimum.accumulate(excess[::-1])[::-1]
+    # the window grows in whole decades from L_0, so where it ends depends on the rise, not on the run's end
+    top = low * 10.0 ** crit.decades
+    while ((envelope >= low) & (envelope <= top)).sum() < crit.min_fit_points and top < 0.5 * peak:
+        top *= 10.0
+    limited = top >= 0.5 * peak
+    top = min(top, 0.5 * peak)
     sel = (envelope >= low) & (envelope <= top)
-    if sel.sum() < crit.min_fit_points:
-        sel = (envelope >= low) & (envelope <= 0.5 * peak)
     levels, crossings = envelope[sel], vf[sel]
     if len(levels) < 3:
-        return first, math.nan, float(np.median(np.diff(vf))), b, s, levels, crossings, first
+        return first, math.nan, float(np.median(np.diff(vf))), b, s, levels, crossings, first, limited
     betas = np.linspace(crit.beta_min, crit.beta_max, 41)
     phi, beta, se = _fit_onset(levels, crossings, betas)
-    phi = float(min(max(phi, vf[0]), first))
-    return phi, beta, se, b, s, levels, crossings, first
+    # the pressure is within one noise level of its baseline up to phi_s (for s = 0: it carried exactly
+    # nothing), so the rise cannot be placed before it, as an exponent capped at beta_max or a rise
+    # steeper than a power law would extrapolate
+    start = persistent_crossing(vf, excess, s)
+    phi = float(min(max(phi, vf[0] if start is None else start), first))
+    return phi, beta, se, b, s, levels, crossings, first, limited
 
 
 def jamming_fraction(vf, pressure, criterion: JammingCriterion | None = None, coordination=None,
@@ -273,7 +306,7 @@ def jamming_fraction(vf, pressure, criterion: JammingCriterion | None = None, co
         )
     order = np.argsort(vf, kind="stable")
     vf, p = vf[order], p[order]
-    phi, beta, se, b, s, levels, crossings, first = _onset(vf, p, crit, crit.window, crit.threshold)
+    phi, beta, se, b, s, levels, crossings, first, limited = _onset(vf, p, crit, crit.window, crit.threshold)
     variants = []
     for w in (crit.window, crit.window + 2, crit.window + 4):
         for t in (crit.threshold / 2, crit.threshold, crit.threshold * 2):
@@ -289,7 +322,7 @@ def jamming_fraction(vf, pressure, criterion: JammingCriterion | None = None, co
     result = JammingResult(
         fraction=phi, uncertainty=sigma, exponent=beta, first_crossing=float(first), baseline=b, noise=s,
         fit_excess=levels, fit_fractions=crossings, variants=tuple(variants),
-        start_fraction=float(vf[0]), step=float(np.median(np.diff(vf))),
+        start_fraction=float(vf[0]), step=float(np.median(np.diff(vf))), window_limited=bool(limited),
     )
     if coordination is not None and reference is not None:
         result = _coordination_check(result, vf, np.asarray(coordination, dtype=float)[order], reference, crit)
