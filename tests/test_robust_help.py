@@ -46,3 +46,14 @@ def test_bad_arguments_are_one_line_errors_without_usage(capsys, argv, names):
     captured = capsys.readouterr()
     assert captured.out == "" and captured.err.startswith("fem-app: error: ") and captured.err.count("\n") == 1
     assert "usage:" not in captured.err and all(n in captured.err for n in names)
+
+
+def test_every_precompact_key_has_help_text():
+    """Each [precompact] key is a flag of `fem-app precompact`; none may be left without a description."""
+    import dataclasses
+
+    from fem_app.cli.precompact import HELP
+    from fem_app.precompact.config import PrecompactConfig
+
+    missing = sorted(f.name for f in dataclasses.fields(PrecompactConfig) if not HELP.get(f.name))
+    assert not missing, f"keys without help text: {missing}"

@@ -37,12 +37,17 @@ HELP = {
     "max_strain_increment": "largest volume strain per increment while the bed is not loaded",
     "growth": "increment growth factor after an unloaded state",
     "relax_tolerance": "relaxed when mean |net force| / mean contact force is below this",
-    "max_relax_steps": "time-step cap of one relaxation",
+    "max_relax_steps": "time-step cap of one relaxation, a safety net (relaxations end free, balanced or at rest; "
+                       "cap ends are counted in summary.json)",
+    "rest_window": "time steps per window of the at-rest test (largest particle displacement per window)",
+    "rest_tolerance": "at rest when the motion still to come, extrapolated over the decaying windows, stays below "
+                      "this x half the noise overlap (0: no at-rest test)",
     "check_every": "time steps between relaxation checks",
     "load_threshold": "bottom loaded when p_bottom d / k_n exceeds this",
     "overlap_limit": "stop before an overlap exceeds this fraction of the smallest semi-axis (also the wall inset)",
     "max_increments": "increment budget",
-    "rate_check": "repeat with halved increment and tolerance and report the change of the jamming fraction",
+    "rate_check": "repeat with halved strain increment, relaxation and rest tolerances (cap doubled) and report "
+                  "the change of the jamming fraction",
     "core_margin": "core region of the core volume fraction: this many mean diameters from every wall",
     "gap": "hand-over clearance: particles scaled by 1+gap do not overlap (the pack stage's gap)",
     "frames_every": "increments between ParaView frames (0: none)",
