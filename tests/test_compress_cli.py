@@ -101,8 +101,9 @@ def test_killed_run_resumes_to_the_same_history(sphere_mesh, tmp_path):
     proc = subprocess.Popen(args + ["-o", str(tmp_path / "killed")],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     history = tmp_path / "killed" / "history.csv"
-    deadline = time.time() + 120
-    while proc.poll() is None and time.time() < deadline:
+    # no deadline on reaching step 4: on a loaded machine it can take minutes (the uninterrupted run
+    # above bounds it), and a deadline that lets the run finish fails the test for the wrong reason
+    while proc.poll() is None:
         if history.exists() and len(history.read_text().splitlines()) >= 5:
             proc.send_signal(signal.SIGKILL)
             break
