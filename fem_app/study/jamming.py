@@ -18,9 +18,10 @@ P(phi) = F_plate / (Lx Ly E) as before):
    s = 1.4826 MAD(P_b) (the standard deviation for Gaussian noise). The excess pressure is
    e(phi) = P_smooth(phi) - b.
 3. Rising branch: the lowest trustworthy excess is L_0 = ``threshold`` * max(s, ``pressure_floor``),
-   the floor an absolute pressure over E (default 1e-6 E): a bottom that carries exactly nothing
-   before the onset has s = 0, and a floor relative to the run's peak would move the fit window
-   with how far the run goes. phi_0 = the persistent crossing of L_0 (the phi after which e stays
+   the floor an absolute pressure over E (default 1e-7 E; the FEM's bottom force closes the force
+   balance to ~1e-3 of the plate force, ~2e-8 E near the onset of the 50-particle bed): a bottom
+   that carries exactly nothing before the onset has s = 0, and a floor relative to the run's
+   peak would move the fit window with how far the run goes. phi_0 = the persistent crossing of L_0 (the phi after which e stays
    above L_0 to the end of the run, interpolated log-linearly where e > 0). The persistent
    envelope e*(phi) = min over phi' >= phi of e(phi') is taken at the steps where
    L_0 <= e* <= L_top, L_top = L_0 10^``decades``, widened by one decade at a time while that
@@ -83,7 +84,7 @@ class JammingCriterion:
     window: int = 5
     baseline_fraction: float = 0.25
     threshold: float = 5.0
-    pressure_floor: float = 1e-6   # in units of E: the lowest excess is threshold x max(noise, this)
+    pressure_floor: float = 1e-7   # in units of E: the lowest excess is threshold x max(noise, this)
     min_fit_points: int = 8
     decades: float = 2.0
     beta_min: float = 1.0
