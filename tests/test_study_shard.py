@@ -296,3 +296,20 @@ def test_merge_with_the_config_of_other_run_settings_is_refused(tmp_path, capsys
     assert not (out / "index.csv").exists()
     assert main(["study", "merge", str(out), "--config", str(cfg)]) == 0
     assert len(_csv(out / "index.csv")) == 12 and math.isfinite(float(_csv(out / "settings.csv")[0]["jamming_mean"]))
+
+
+def test_merge_of_a_study_saved_by_another_version_names_the_key_and_the_fix(tmp_path, capsys):
+    """A study.json whose [study.jamming] has a key this version does not know (a renamed one): one line,
+    exit 2, pointing to --config; nothing is written."""
+    import json
+
+    out = tmp_path / "old"
+    out.mkdir()
+    saved = {"frictions": [0.1], "seeds": [1], "jamming": {"noise_floor": 1e-4}}
+    (out / "study.json").write_text(json.dumps(saved))
+    (out / "index-1-of-2.csv").write_text("name,shape,friction,seed,stages,status,directory,message,wall_time_s\n")
+    assert main(["study", "merge", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("fem-app: error: unknown key 'study.jamming.noise_floor'")
+    assert "--config" in err[0] and "study.json" in err[0]
+    assert sorted(p.name for p in out.iterdir()) == ["index-1-of-2.csv", "study.json"]

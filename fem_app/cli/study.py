@@ -328,6 +328,10 @@ def _saved_config(results: Path):
         return from_mapping(StudyConfig, json.loads(path.read_text(encoding="utf-8")), "study")
     except json.JSONDecodeError as e:
         raise InputFileError(f"'{path}' is not valid JSON ({e.msg}); remove it or give --config") from None
+    except ConfigError as e:
+        # a study.json written by another version of fem_app (keys renamed or removed since)
+        raise ConfigError(f"{e} (in '{path}', written when the study started); give the study's configuration "
+                          "with --config to analyse it with the current [study] settings") from None
 
 
 def run_report(args: argparse.Namespace) -> int:
