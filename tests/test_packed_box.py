@@ -94,8 +94,8 @@ def test_jamming_criterion_finds_the_chain_not_the_drag(history):
     vf, area, E = history["volume_fraction"], BOX[0] * BOX[1], CFG.youngs_modulus
     first = np.flatnonzero(history["bottom_force"] > 0)[0]
     res = transmission_jamming(vf, history["plate_force"] / area / E, history["bottom_force"] / area / E)
-    assert vf[first - 1] - 3 * res.uncertainty <= res.fraction <= vf[first]     # 0.3710 +- 0.0009 measured
-    assert res.plate_onset < vf[first - 1] - 0.02                              # 0.345 measured
+    assert vf[first - 1] - 3 * res.uncertainty <= res.fraction <= vf[first]     # 0.3718 +- 0.0018 measured
+    assert res.plate_onset < vf[first - 1] - 0.02                              # 0.344 measured
     # the final contact network: top sphere on both bottom spheres and the walls, no rattler
     assert history["mechanical_coordination_number"][-1] == pytest.approx(4.0)
     assert history["rattler_fraction"][-1] == 0.0

@@ -260,7 +260,7 @@ def _onset(vf: np.ndarray, p: np.ndarray, crit: JammingCriterion, window: int, t
         if new_end >= end - 1e-12:
             break
         end = new_end
-    if vf[base][-1] > vf[0] + 0.5 * (first - vf[0]):
+    if vf[base][-1] >= first:  # the baseline would include the rise
         raise JammingNotFound(
             f"the pressure rises already at volume fraction {first:.4f}, too close to the start of the run "
             f"({vf[0]:.4f}) to measure its pre-jamming level; start the compression from a looser packing"
