@@ -5,7 +5,8 @@ For each particle count N (default 50, 200, 500): N Table-2 ellipsoids (Yi, Wang
 fraction, default 0.55 as in the main demo), friction 0.1 (side walls frictionless), compressed to the (mesh) volume fraction
 ``--final-vf`` (default 0.70). Prints per run: wall time, load reached, steps, Newton
 iterations, the time split (contact search, contact assembly, bulk assembly, linear solve,
-matrix setup, output; max over ranks) and the peak memory (max RSS per rank, summed).
+matrix setup, output; max over ranks), the ratio of the compression time to its floor (Newton
+iterations x one linear solve, i.e. the solves' total) and the peak memory (max RSS per rank, summed).
 Solver: the demo's settings, with ``--linear-solver particles`` (default: GMRES with the
 per-particle two-level preconditioner) or ``mumps`` (LU; serial runs use PETSc's own LU
 with AMD ordering, ``--factor-reuse 1`` keeps factorisations).
@@ -208,11 +209,14 @@ def main():
             t = r["timings"]
             split = ", ".join(f"{k} {v:.1f}" for k, v in t.items())
             per_it = r["compress_s"] / max(r["newton"], 1)
+            # the floor of a run: its Newton iterations x the time of one linear solve (the solves' total)
+            solve = t.get("linear_solve", 0.0)
+            floor = f"; time / floor (Newton iterations x one linear solve) {r['compress_s'] / solve:.2f}" if solve > 0 else ""
             print(f"N={r['N']} np={r['ranks']}: {r['cells']} tets, {r['dofs']} dofs; {r['status']} at load "
                   f"{r['load']:.3f} (vf {r['vf']:.3f}); {r['steps']} steps, {r['newton']} Newton iterations"
                   + (f", {r['factorisations']} LU factorisations" if r["factorisations"] is not None else "") + "; wall "
                   f"pack {r['pack_s']:.1f} s, mesh {r['mesh_s']:.1f} s, compress {r['compress_s']:.1f} s "
-                  f"({per_it:.2f} s/iteration; {r['sessions']} session(s)); split [s]: {split}; peak memory "
+                  f"({per_it:.2f} s/iteration; {r['sessions']} session(s)); split [s]: {split}{floor}; peak memory "
                   f"{r['peak_mb']:.0f} MB", flush=True)
 
 
