@@ -61,6 +61,23 @@ def _lu_options(args, comm) -> tuple[str, ...]:
     return ()
 
 
+def compress_config(args, comm) -> CompressConfig:
+    """The [compress] configuration of the benchmark from its command-line ``args``."""
+    return CompressConfig(final_volume_fraction=args.final_vf, friction=0.1, side_wall_friction=0.0,
+                          regularisation=args.regularisation, steps=args.steps, easy_iterations=8, grow_factor=2.0,
+                          max_step=args.max_step,
+                          linear_solver=args.linear_solver, factor_reuse=bool(args.factor_reuse),
+                          fields_every=10**6, contact_pass_rtol=args.contact_pass_rtol,
+                          contact_pass_iterations=args.contact_pass_iterations, contact_max_passes=args.contact_max_passes,
+                          contact_first_pass_factor=args.first_pass_factor,
+                          contact_first_pass_iterations=args.first_pass_iterations,
+                          snes_rtol=args.snes_rtol, line_search=args.line_search,
+                          stabilisation_passes=args.stabilisation_passes,
+                          stabilisation_max_passes=args.stabilisation_max_passes,
+                          stabilisation_tol=args.stabilisation_tol, stabilisation_shrink=args.stabilisation_shrink,
+                          petsc_options=_lu_options(args, comm) + tuple(args.petsc_option))
+
+
 def bench(count: int, args, comm) -> dict:
     out = Path(args.output) / f"np{comm.size}" / f"N{count}"
     if comm.rank == 0:
@@ -82,16 +99,7 @@ def bench(count: int, args, comm) -> dict:
         mesh_packing(packing, out / "mesh.msh", MeshConfig(element_size=args.element_size), comm)
     loaded = load_mesh(out / "mesh.xdmf", comm)
     t_mesh = time.perf_counter() - t0
-    cfg = CompressConfig(final_volume_fraction=args.final_vf, friction=0.1, side_wall_friction=0.0,
-                         regularisation=args.regularisation, steps=args.steps, easy_iterations=8, grow_factor=2.0,
-                         max_step=args.max_step,
-                         linear_solver=args.linear_solver, factor_reuse=bool(args.factor_reuse),
-                         fields_every=10**6, contact_pass_rtol=args.contact_pass_rtol,
-                         contact_pass_iterations=args.contact_pass_iterations, contact_max_passes=args.contact_max_passes,
-                         contact_first_pass_factor=args.first_pass_factor,
-                         contact_first_pass_iterations=args.first_pass_iterations,
-                         snes_rtol=args.snes_rtol, line_search=args.line_search,
-                         petsc_options=_lu_options(args, comm) + tuple(args.petsc_option))
+    cfg = compress_config(args, comm)
     if resume:  # the call this one continues may have been interrupted: count its time now
         _record_interrupted(out, _read_summary(out, comm), comm)
     t0 = time.perf_counter()
@@ -159,7 +167,8 @@ def _segments(out: Path, segment: dict, resume: bool, comm) -> list[dict]:
     return comm.bcast(segments, root=0)
 
 
-def main():
+def parser() -> argparse.ArgumentParser:
+    """The benchmark's command line."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--counts", type=int, nargs="+", default=[50, 200, 500])
     ap.add_argument("--initial-vf", type=float, default=0.55, help="packing fraction (as the main demo)")
@@ -184,6 +193,15 @@ def main():
     ap.add_argument("--first-pass-iterations", type=int, default=0,
                     help="compress.contact_first_pass_iterations (1: search after every Newton iteration)")
     ap.add_argument("--snes-rtol", type=float, default=1e-8, help="compress.snes_rtol")
+    # the proximal passes of the drag (docs/stabilisation.md); defaults: the compress defaults
+    ap.add_argument("--stabilisation-passes", type=int, default=CompressConfig.stabilisation_passes,
+                    help="compress.stabilisation_passes (anchors asked for by the drag per step; 1: w = u_prev)")
+    ap.add_argument("--stabilisation-max-passes", type=int, default=CompressConfig.stabilisation_max_passes,
+                    help="compress.stabilisation_max_passes (anchors per step at most)")
+    ap.add_argument("--stabilisation-tol", type=float, default=CompressConfig.stabilisation_tol,
+                    help="compress.stabilisation_tol (passes stop at net drag <= this x max(plate, bottom force))")
+    ap.add_argument("--stabilisation-shrink", type=float, default=CompressConfig.stabilisation_shrink,
+                    help="compress.stabilisation_shrink (drag coefficient x this after a slow pass; 1: fixed)")
     ap.add_argument("--petsc-option", action="append", default=[], metavar="'NAME VALUE'",
                     help="extra compress.petsc_options entry (repeatable), e.g. 'snes_lag_jacobian 2'")
     ap.add_argument("--max-steps", type=int, default=None)
@@ -191,7 +209,11 @@ def main():
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--progress", action="store_true")
     ap.add_argument("--output", default="/tmp/fem_app_bench_run")
-    args = ap.parse_args()
+    return ap
+
+
+def main():
+    args = parser().parse_args()
     # kill (SIGTERM) and Ctrl-C, also in a background job (which ignores SIGINT), stop a run the
     # way Ctrl-C does: the compression writes its summary.json, so --resume counts the segment.
     signal.signal(signal.SIGINT, signal.default_int_handler)

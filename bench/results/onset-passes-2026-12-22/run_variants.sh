@@ -1,0 +1,22 @@
+#!/bin/bash
+# Serial: the variants A-D from one snapshot, one process at a time.
+#   bash run_variants.sh SNAPSHOT_DIR TAG [extra bench_run flags for all variants]
+# Outputs: /work/runs/onset-passes/<TAG>-<A|B|C|D>/ (bench_run.txt = stdout+stderr).
+set -u
+snap=$1; tag=$2; shift 2
+wt=/work/wt/onset-passes
+export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_ess_singleton_isolated=1 OMP_NUM_THREADS=1 MPLBACKEND=Agg
+declare -A flags=(
+  [A]=""
+  [B]="--regularisation 2.5e-3"
+  [C]="--stabilisation-passes 32 --stabilisation-max-passes 32"
+  [D]="--regularisation 2.5e-3 --stabilisation-passes 32 --stabilisation-max-passes 32"
+)
+for v in ${VARIANTS:-A B C D}; do
+  out=/work/runs/onset-passes/$tag-$v
+  mkdir -p "$out"
+  echo "$(date -u +%FT%T) start $tag-$v: ${flags[$v]} $*"
+  cd "$wt" && nice -n 5 .venv/bin/python bench/results/onset-passes-2026-12-22/segment.py "$snap" "$out" -- \
+      --counts 50 --max-steps ${STEPS:-8} --progress ${flags[$v]} "$@" > "$out/bench_run.txt" 2>&1
+  echo "$(date -u +%FT%T) done $tag-$v rc $?"
+done
