@@ -1,7 +1,7 @@
 #!/bin/bash
-# Serial: the variants A-D from one snapshot, one process at a time.
+# Serial: the variants (A-D, E-H) from one snapshot, one process at a time.
 #   bash run_variants.sh SNAPSHOT_DIR TAG [extra bench_run flags for all variants]
-# Outputs: /work/runs/onset-passes/<TAG>-<A|B|C|D>/ (bench_run.txt = stdout+stderr).
+# Outputs: /work/runs/onset-passes/<TAG>-<variant>/; VARIANTS="E F" picks variants, STEPS=k the steps (default 8) (bench_run.txt = stdout+stderr).
 set -u
 snap=$1; tag=$2; shift 2
 wt=/work/wt/onset-passes
@@ -11,6 +11,15 @@ declare -A flags=(
   [B]="--regularisation 2.5e-3"
   [C]="--stabilisation-passes 32 --stabilisation-max-passes 32"
   [D]="--regularisation 2.5e-3 --stabilisation-passes 32 --stabilisation-max-passes 32"
+  [E]="--stabilisation-passes 128 --stabilisation-max-passes 128"
+  [F]="--regularisation 2.5e-3 --stabilisation-passes 128 --stabilisation-max-passes 128"
+  [G]="--stabilisation-shrink 0.25 --stabilisation-passes 32 --stabilisation-max-passes 32"
+  [H]="--regularisation 2.5e-3 --stabilisation-shrink 0.25 --stabilisation-passes 32 --stabilisation-max-passes 32"
+  # tight: passes solved to 1e-3 R0 (Newton of a later pass to 1e-4 R0), so that a pass resolves small drags
+  [T1]="--contact-pass-rtol 1e-3 --stabilisation-passes 128 --stabilisation-max-passes 128"
+  [T2]="--regularisation 2.5e-3 --contact-pass-rtol 1e-3 --stabilisation-passes 128 --stabilisation-max-passes 128"
+  [T3]="--contact-pass-rtol 1e-3 --stabilisation-shrink 0.25 --stabilisation-passes 128 --stabilisation-max-passes 128"
+  [T4]="--regularisation 2.5e-3 --contact-pass-rtol 1e-3 --stabilisation-shrink 0.25 --stabilisation-passes 128 --stabilisation-max-passes 128"
 )
 for v in ${VARIANTS:-A B C D}; do
   out=/work/runs/onset-passes/$tag-$v
