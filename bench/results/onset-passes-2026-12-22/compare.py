@@ -10,7 +10,8 @@ Rows: every load reached after step START_STEP by any variant, matched by load (
 cut a step has rows the others lack: empty cells, and the differences are at equal load, i.e.
 equal plate displacement). Per variant: step, volume fraction, plate and bottom force,
 stabilisation_force_z (f_s,z, eq. S4 of docs/stabilisation.md), anchors (stabilisation_passes),
-Newton iterations, the net drag after the last pass and ``open`` = 1 when the passes ended above
+Newton iterations, the net drag after the last pass, ``imbalance`` = (plate - bottom + f_s,z) /
+plate (eq. S6: 0 at equilibrium; what the loose pass tolerance leaves) and ``open`` = 1 when the passes ended above
 the stopping tolerance TOL x max(plate, bottom, D of the first pass) (the cap ended them).
 Per pair: relative plate and bottom differences, and the plate difference in units of Y's |f_s,z|.
 """
@@ -21,7 +22,7 @@ import sys
 from pathlib import Path
 
 DRAG = re.compile(r"step (\d+): stabilisation passes: net drag ([0-9.e+\- ]+);")
-FIELDS = ("step", "vf", "plate", "bottom", "fs_z", "anchors", "newton", "net_drag", "open")
+FIELDS = ("step", "vf", "plate", "bottom", "fs_z", "imbalance", "anchors", "newton", "net_drag", "open")
 
 
 def history(d: Path, start: int) -> dict[float, dict]:
@@ -42,10 +43,10 @@ def drags(d: Path) -> dict[int, list[float]]:
 
 def cells(r: dict, drag: dict, tol: float) -> dict:
     s = int(r["step"])
-    plate, bottom = float(r["plate_force"]), float(r["bottom_force"])
+    plate, bottom, fs_z = float(r["plate_force"]), float(r["bottom_force"]), float(r["stabilisation_force_z"])
     d = drag.get(s, [float("nan")])
-    return dict(step=s, vf=float(r["volume_fraction"]), plate=plate, bottom=bottom,
-                fs_z=float(r["stabilisation_force_z"]), anchors=int(r["stabilisation_passes"]),
+    return dict(step=s, vf=float(r["volume_fraction"]), plate=plate, bottom=bottom, fs_z=fs_z,
+                imbalance=(plate - bottom + fs_z) / plate, anchors=int(r["stabilisation_passes"]),
                 newton=int(r["newton_iterations"]), net_drag=d[-1],
                 open=int(d[-1] > tol * max(abs(plate), abs(bottom), d[0])))
 
