@@ -15,6 +15,8 @@ declare -A flags=(
   [F]="--regularisation 2.5e-3 --stabilisation-passes 128 --stabilisation-max-passes 128"
   [G]="--stabilisation-shrink 0.25 --stabilisation-passes 32 --stabilisation-max-passes 32"
   [H]="--regularisation 2.5e-3 --stabilisation-shrink 0.25 --stabilisation-passes 32 --stabilisation-max-passes 32"
+  [P]="--stabilisation-passes 512 --stabilisation-max-passes 512"
+  [Q]="--regularisation 2.5e-3 --stabilisation-passes 512 --stabilisation-max-passes 512"
   # tight: passes solved to 1e-3 R0 (Newton of a later pass to 1e-4 R0), so that a pass resolves small drags
   [T1]="--contact-pass-rtol 1e-3 --stabilisation-passes 128 --stabilisation-max-passes 128"
   [T2]="--regularisation 2.5e-3 --contact-pass-rtol 1e-3 --stabilisation-passes 128 --stabilisation-max-passes 128"
