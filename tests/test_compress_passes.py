@@ -110,13 +110,15 @@ class _Recentre:
     """A stand-in for ProximalPasses: ``asks`` answers of successive calls, ``recovers`` of
     successive recover() calls; records what was called."""
 
-    def __init__(self, asks, recovers=(), max_anchors=16):
-        self.asks, self.recovers = list(asks), list(recovers)
+    def __init__(self, asks, recovers=(), max_anchors=16, settles=()):
+        self.asks, self.recovers, self.settles = list(asks), list(recovers), list(settles)
         self.max_anchors = max_anchors
+        self.settled = False  # ``settles``: the drag within tolerance after successive calls
         self.log = []
 
     def __call__(self):
         self.log.append("call")
+        self.settled = self.settles.pop(0) if self.settles else False
         return self.asks.pop(0) if self.asks else False
 
     def recover(self):
@@ -163,6 +165,34 @@ def test_the_last_pass_allowed_is_finished_without_the_cap():
     assert ok and s.passes == 3 and its == 1 + 1 + 1 + 2
     assert [c[0] for c in s.calls] == [50, 1, 1, 50]
     assert s.pass_histories[-1].tolist() == [2e-2, 1e-2, 1e-3, 1e-4]
+
+
+def _many_passes(n):
+    return [(True, [1.0, 1e-3])] + [(True, [5e-2, 4e-2])] * (n - 1)
+
+
+def test_contact_passes_may_use_the_anchors_budget_while_the_drag_is_above_tolerance():
+    # the search keeps finding moved projections, the drag never settles: max(3, 6) passes
+    s = _solver(_many_passes(8) + [(True, [4e-2, 1e-6])], again=[True] * 8, max_passes=3)
+    rec = _Recentre(asks=[False] * 8, max_anchors=6)
+    ok, _, _ = s.solve(rec)
+    assert ok and s.passes == 6
+
+
+def test_contact_passes_stop_at_contact_max_passes_once_the_drag_is_settled():
+    # the same passes, but the drag is within its tolerance after the second pass: the
+    # anchors' budget no longer applies, the passes end at contact_max_passes = 3
+    s = _solver(_many_passes(8) + [(True, [4e-2, 1e-6])], again=[True] * 8, max_passes=3)
+    rec = _Recentre(asks=[True, False], max_anchors=6, settles=[False, True, True, True])
+    ok, _, _ = s.solve(rec)
+    assert ok and s.passes == 3
+
+
+def test_a_drag_that_rises_again_gives_the_passes_the_anchors_budget_back():
+    s = _solver(_many_passes(8) + [(True, [4e-2, 1e-6])], again=[True] * 8, max_passes=3)
+    rec = _Recentre(asks=[False] * 8, max_anchors=5, settles=[True, False, False, False, False])
+    ok, _, _ = s.solve(rec)
+    assert ok and s.passes == 5
 
 
 def test_the_first_pass_tolerance_follows_contact_first_pass_factor():

@@ -94,6 +94,12 @@ def test_shrinking_coefficient_converges_to_the_equilibrium(c0):
     assert problem.particle_drag() <= tol * F
     assert problem.u.x.array[0] == pytest.approx(GAP + F / K, rel=tol)
     assert min(prox.scales) >= prox.cfg.stabilisation_floor  # never below the floor
+    assert prox.settled  # the solver's passes fall back to contact_max_passes
+
+
+def test_a_drag_stopped_by_the_cap_is_not_settled():
+    _, prox, _ = passes(C0, stabilisation_shrink=1.0)
+    assert not prox.settled  # the anchors ran out with the driving force left as drag
 
 
 def test_converged_answer_does_not_depend_on_alpha():

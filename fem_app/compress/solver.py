@@ -315,7 +315,9 @@ class NewtonSolver:
         eq. S3 of :mod:`.stepping`), called after every converged pass: it moves the
         stabilisation anchor to the current iterate and returns True when the drag left is
         too large; another pass then follows, within ``max(contact_max_passes,
-        recentre.max_anchors)`` passes. It rides on the contact
+        recentre.max_anchors)`` passes while the drag is above its tolerance and within
+        ``contact_max_passes`` once it is below (``recentre.settled``): the anchors' budget is
+        not spent on contact passes that no longer move the drag. It rides on the contact
         passes: with ``contact_pass_iterations`` = k a re-centred pass costs at most k Newton
         iterations. When a pass after the first fails, ``recentre.recover()`` may restore the
         state it started from with a larger drag coefficient (True): the pass is then solved
@@ -325,9 +327,8 @@ class NewtonSolver:
         total, hists = 0, []
         refiners = [c for c in self.contributions if hasattr(c, "research")]
         cfg = self.cfg
-        max_passes = cfg.contact_max_passes if refiners else 1
-        if recentre is not None:
-            max_passes = max(max_passes, recentre.max_anchors)
+        contact_limit = cfg.contact_max_passes if refiners else 1
+        max_passes = contact_limit if recentre is None else max(contact_limit, recentre.max_anchors)
         pass_rtol = cfg.contact_pass_rtol
         self._pass_atol = None
         if refiners and pass_rtol > 0 and max_passes > 1:
@@ -338,6 +339,9 @@ class NewtonSolver:
         first_cap = cfg.contact_first_pass_iterations if refiners and max_passes > 1 else 0
         max_it = self.snes.getTolerances()[3]
         while True:
+            if recentre is not None:
+                # the anchors' budget while the drag is above its tolerance, the contact passes' own after
+                max_passes = contact_limit if recentre.settled else max(contact_limit, recentre.max_anchors)
             pass_cap = first_cap if self.passes == 0 else cap
             if self.passes <= 1:  # the first pass's cap, then the later passes' one
                 self.snes.setTolerances(max_it=min(pass_cap, max_it) if pass_cap else max_it)

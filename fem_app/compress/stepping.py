@@ -198,6 +198,7 @@ class ProximalPasses:
         self._floor = cfg.stabilisation_floor * self._first_scale  # the coefficient's scale stays >= this
         self._previous = None  # (anchor, scale) before the last re-centring
         self._start = None  # u after the last converged pass (where the next pass starts)
+        self.settled = False  # the last measured drag was within stabilisation_tol of the load
 
     @property
     def max_anchors(self) -> int:
@@ -248,7 +249,8 @@ class ProximalPasses:
         forces = problem.plane_forces()
         load = max(abs(forces["plate"][3]), abs(forces["bottom"][3]), self.drags[0])
         self._previous = None
-        if self.anchors >= self.max_anchors or drag <= cfg.stabilisation_tol * load:
+        self.settled = drag <= cfg.stabilisation_tol * load
+        if self.settled or self.anchors >= self.max_anchors:
             return False
         slow = len(self.drags) > 1 and drag > SLOW_PASS * self.drags[-2]
         self._previous = (problem.anchor.x.array.copy(), scale)
