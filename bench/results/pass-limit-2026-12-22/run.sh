@@ -9,10 +9,10 @@ cd "$(dirname "$0")/../../.."
 SNAP=/work/runs/onset-passes/snaps/s20
 export OMP_NUM_THREADS=1
 case "$1" in
-  # whole runs from the packing (no snapshot), cap 32, alpha and alpha/4
-  W32)  exec .venv/bin/python bench/bench_run.py --counts 50 --progress --output /work/runs/pass-limit/W32 \
+  # whole runs from the packing (no snapshot), cap 32, alpha and alpha/4 (--resume continues a killed run)
+  W32)  exec .venv/bin/python bench/bench_run.py --counts 50 --progress --resume --output /work/runs/pass-limit/W32 \
             --stabilisation-passes 32 --stabilisation-max-passes 32 ;;
-  W32q) exec .venv/bin/python bench/bench_run.py --counts 50 --progress --output /work/runs/pass-limit/W32q \
+  W32q) exec .venv/bin/python bench/bench_run.py --counts 50 --progress --resume --output /work/runs/pass-limit/W32q \
             --regularisation 2.5e-3 --stabilisation-passes 32 --stabilisation-max-passes 32 ;;
   C)  FLAGS="--stabilisation-passes 32 --stabilisation-max-passes 32" ;;
   D)  FLAGS="--regularisation 2.5e-3 --stabilisation-passes 32 --stabilisation-max-passes 32" ;;
