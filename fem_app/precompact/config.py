@@ -50,15 +50,18 @@ class PrecompactConfig:
     # bottom pressure) or "isotropic" (the literature's: all six walls move, all coordinates remapped,
     # loaded = mean pressure on the six walls); see .protocol
     protocol: Literal["plate", "isotropic"] = "plate"
-    strain_increment: float = 1.0e-3  # volume strain per increment near and after jamming
+    # rate parameters (docs/results.md, "Rate check", 500 ellipsoids): from twice these values to these
+    # phi_J moves by +0.002 at mu 0.1-0.3 and +0.005-0.010 at mu 0, 0.5, 1 (5 seeds); from these to half of
+    # them by +0.001 at mu 0.5 and -0.0004 / +0.0071 at mu 1 (the two seeds that had moved most)
+    strain_increment: float = 5.0e-4  # volume strain per increment near and after jamming
     max_strain_increment: float = 0.02  # while the bed is not loaded
     growth: float = 1.5  # increment growth factor after an unloaded relaxed state
-    relax_tolerance: float = 1.0e-2  # relaxed when mean |net force| / mean contact force is below this
-    max_relax_steps: int = 50000  # a safety cap: relaxations end free, balanced or at rest (cap ends are counted)
+    relax_tolerance: float = 5.0e-3  # relaxed when mean |net force| / mean contact force is below this
+    max_relax_steps: int = 100000  # a safety cap: relaxations end free, balanced or at rest (cap ends are counted)
     # at rest (relaxed although unbalanced): the displacements over successive windows of rest_window steps,
     # extrapolated geometrically, bound the motion still to come below rest_tolerance x half the noise overlap
     rest_window: int = 1000
-    rest_tolerance: float = 1.0
+    rest_tolerance: float = 0.5
     check_every: int = 25  # time steps between relaxation checks
     load_threshold: float = 1.0e-5  # loaded bottom: p_bottom d / k_n above this
     overlap_limit: float = 0.0025  # stop before an overlap exceeds this fraction of the smallest semi-axis
