@@ -28,6 +28,7 @@ import sys
 from pathlib import Path
 
 from fem_app.fileio import write_text_atomic
+from fem_app.study.history import read_run
 
 COLUMNS = ("count", "friction", "seed", "complete", "step", "volume_fraction", "plate_pressure_over_E",
            "bottom_pressure_over_E", "von_mises_p99_over_E", "von_mises_max_over_E", "von_mises_mean_over_E",
@@ -40,7 +41,8 @@ class CurveInputError(ValueError):
 
 def run_rows(run: Path) -> list[dict]:
     """The table's rows of one run directory (``history.csv`` if the run completed, else
-    ``history_partial.csv``); the config gives count, friction, seed, the box and E."""
+    ``history_partial.csv``); the config gives count, friction, seed, the box and E, and the
+    normalisations are the study stage's (:class:`fem_app.study.history.Run`)."""
     config_path = run / "config.json"
     if not config_path.exists():
         raise CurveInputError(f"{config_path} not found: give a run directory of fem-app run or study sweep")
@@ -49,22 +51,22 @@ def run_rows(run: Path) -> list[dict]:
     if not history.exists():
         raise CurveInputError(f"{run}: neither history.csv nor history_partial.csv")
     cfg = json.loads(config_path.read_text())
-    lx, ly = cfg["pack"]["box"][:2]
-    modulus = cfg["compress"]["youngs_modulus"]
-    scale = 1.0 / (lx * ly * modulus)
-    out = []
-    for r in csv.DictReader(open(history)):
-        out.append({
-            "count": cfg["pack"]["count"], "friction": cfg["compress"]["friction"], "seed": cfg["pack"]["seed"],
-            "complete": int(complete), "step": int(r["step"]), "volume_fraction": float(r["volume_fraction"]),
-            "plate_pressure_over_E": float(r["plate_force"]) * scale,
-            "bottom_pressure_over_E": float(r["bottom_force"]) * scale,
-            "von_mises_p99_over_E": float(r["von_mises_p99_over_E"]),
-            "von_mises_max_over_E": float(r["von_mises_max_over_E"]),
-            "von_mises_mean_over_E": float(r["von_mises_mean_over_E"]),
-            "stabilisation_ratio": float(r["stabilisation_ratio"]),
-        })
-    return out
+    compress = cfg["compress"]
+    curve = read_run(history, box=cfg["pack"]["box"], youngs_modulus=compress["youngs_modulus"],
+                     friction=compress["friction"])
+    columns = {
+        "step": curve.history["step"], "volume_fraction": curve.history["volume_fraction"],
+        "plate_pressure_over_E": curve.normalised_pressure(),
+        "bottom_pressure_over_E": curve.normalised_bottom_pressure(),
+        "von_mises_p99_over_E": curve.von_mises_over_E("p99"),
+        "von_mises_max_over_E": curve.von_mises_over_E("max"),
+        "von_mises_mean_over_E": curve.von_mises_over_E("mean"),
+        "stabilisation_ratio": curve.history["stabilisation_ratio"],
+    }
+    fixed = {"count": cfg["pack"]["count"], "friction": compress["friction"], "seed": cfg["pack"]["seed"],
+             "complete": int(complete)}
+    return [{**fixed, **{k: (int(v[i]) if k == "step" else float(v[i])) for k, v in columns.items()}}
+            for i in range(len(columns["step"]))]
 
 
 def curves_csv(rows: list[dict]) -> str:

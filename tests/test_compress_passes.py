@@ -12,6 +12,7 @@ import pytest
 from petsc4py import PETSc
 
 from fem_app.compress.solver import PASS_INNER_FACTOR, NewtonSolver
+from fem_app.compress.stepping import ProximalPasses
 
 R = PETSc.SNES.ConvergedReason
 
@@ -127,6 +128,8 @@ class _Recentre:
 
     def withdraw(self):
         self.log.append("withdraw")
+
+    pass_limit = ProximalPasses.pass_limit  # the solver's pass limit is the real rule
 
 
 def test_a_failed_pass_that_recovers_is_solved_again():

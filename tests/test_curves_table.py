@@ -13,8 +13,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 
 import curves_table  # noqa: E402
 
-HEADER = ("step,volume_fraction,plate_force,bottom_force,von_mises_p99_over_E,von_mises_max_over_E,"
-          "von_mises_mean_over_E,stabilisation_ratio\n")
+HEADER = ("step,plate_displacement,plate_height,volume_fraction,plate_force,bottom_force,max_von_mises,"
+          "von_mises_p99,von_mises_mean,newton_iterations,active_contacts,stabilisation_ratio\n")
 
 
 def _run(path: Path, name: str) -> Path:
@@ -22,7 +22,7 @@ def _run(path: Path, name: str) -> Path:
     cfg = {"pack": {"count": 3, "box": [2.0, 0.5, 3.0], "seed": 7},
            "compress": {"youngs_modulus": 100.0, "friction": 0.2}}
     (path / "config.json").write_text(json.dumps(cfg))
-    (path / name).write_text(HEADER + "0,0.55,0,0,0,0,0,0\n1,0.56,3.0,2.5,0.01,0.02,0.005,0.1\n")
+    (path / name).write_text(HEADER + "0,0,1.0,0.55,0,0,0,0,0,0,0,0\n1,0.01,0.99,0.56,3.0,2.5,2.0,1.0,0.5,4,6,0.1\n")
     return path
 
 
@@ -32,6 +32,9 @@ def test_pressure_is_force_over_cross_section_over_modulus(tmp_path):
     r = rows[1]
     assert r["plate_pressure_over_E"] == pytest.approx(3.0 / (2.0 * 0.5 * 100.0))
     assert r["bottom_pressure_over_E"] == pytest.approx(2.5 / (2.0 * 0.5 * 100.0))
+    # von Mises bed statistics over E: the 99th percentile, the cell maximum and the mean
+    assert (r["von_mises_p99_over_E"], r["von_mises_max_over_E"], r["von_mises_mean_over_E"]) == pytest.approx(
+        (0.01, 0.02, 0.005))
     assert (r["count"], r["friction"], r["seed"], r["complete"]) == (3, 0.2, 7, 1)
 
 

@@ -328,6 +328,7 @@ class NewtonSolver:
         refiners = [c for c in self.contributions if hasattr(c, "research")]
         cfg = self.cfg
         contact_limit = cfg.contact_max_passes if refiners else 1
+        # the most passes this solve may make (the first pass's tolerance and cap depend on it)
         max_passes = contact_limit if recentre is None else max(contact_limit, recentre.max_anchors)
         pass_rtol = cfg.contact_pass_rtol
         self._pass_atol = None
@@ -340,8 +341,7 @@ class NewtonSolver:
         max_it = self.snes.getTolerances()[3]
         while True:
             if recentre is not None:
-                # the anchors' budget while the drag is above its tolerance, the contact passes' own after
-                max_passes = contact_limit if recentre.settled else max(contact_limit, recentre.max_anchors)
+                max_passes = recentre.pass_limit(contact_limit)
             pass_cap = first_cap if self.passes == 0 else cap
             if self.passes <= 1:  # the first pass's cap, then the later passes' one
                 self.snes.setTolerances(max_it=min(pass_cap, max_it) if pass_cap else max_it)

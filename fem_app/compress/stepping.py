@@ -208,6 +208,13 @@ class ProximalPasses:
             return 1
         return max(self.cfg.stabilisation_passes, self.cfg.stabilisation_max_passes)
 
+    def pass_limit(self, contact_passes: int) -> int:
+        """Passes the solver may make, given its own limit ``contact_passes``: the anchors'
+        budget (:attr:`max_anchors`) while the drag is above its tolerance, ``contact_passes``
+        once a pass has ended with it below (:attr:`settled`), so that the anchors' budget is
+        not spent on contact passes that no longer move the drag."""
+        return contact_passes if self.settled else max(contact_passes, self.max_anchors)
+
     def _undo_recentring(self) -> None:
         anchor, scale = self._previous
         self.problem.set_anchor(anchor)
