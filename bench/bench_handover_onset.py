@@ -77,7 +77,7 @@ def final_path(vf, values) -> tuple[np.ndarray, np.ndarray]:
 
 def case(seed: int, count: int, friction: float, below: float, past: float, steps: int, workdir: Path,
          grading: str = "contacts", true_volume: bool = True, regularisation: float = 1e-3,
-         anchors: int | None = None) -> dict:
+         anchors: int | None = None, element_size: float = 1.0) -> dict:
     pack = {"count": count, "shape": "sphere", "volume_fraction": 0.3, "box": [0.3, 0.3, 0.6], "seed": seed}
     compress_friction = {"friction": friction, "side_wall_friction": 0.0}
     loose, _ = generate_packing(from_mapping(PackConfig, pack, "pack"))
@@ -94,7 +94,7 @@ def case(seed: int, count: int, friction: float, below: float, past: float, step
     passes = {} if anchors is None else {"stabilisation_passes": anchors, "stabilisation_max_passes": anchors}
     cfg = {"pack": pack,
            "precompact": {"frames_every": 0, "final_volume_fraction": round(phi_d - below, 4)},
-           "mesh": {"element_size": 1.0, "grading": grading, "grading_size": 0.1, "true_volume": true_volume},
+           "mesh": {"element_size": element_size, "grading": grading, "grading_size": 0.1, "true_volume": true_volume},
            "compress": {"final_volume_fraction": round(phi_d + past, 4), "steps": steps, **compress_friction,
                         "regularisation": regularisation, "linear_solver": "mumps", "fields_every": 1000,
                         "checkpoint_every": 1000, **passes},
@@ -143,11 +143,12 @@ def main() -> None:
     ap.add_argument("--regularisation", type=float, default=1e-3, help="[compress] regularisation (drag alpha)")
     ap.add_argument("--anchors", type=int, default=None,
                     help="[compress] stabilisation_passes = stabilisation_max_passes (default: the compress default)")
+    ap.add_argument("--element-size", type=float, default=1.0, help="[mesh] element_size (edge length h / smallest semi-axis c)")
     ap.add_argument("--json", type=Path, default=None)
     a = ap.parse_args()
     print(f"{a.count} spheres, box 0.3 x 0.3 x 0.6 from 0.3, mu = {a.friction:g} (frictionless side walls), "
           f"hand-over at phi_J(DEM) - {a.below:g}, FEM to phi_J(DEM) + {a.past:g} in {a.steps} nominal steps; "
-          f"mesh grading {a.grading}, true volume {a.true_volume}, regularisation {a.regularisation:g}, "
+          f"mesh element size {a.element_size:g}, grading {a.grading}, true volume {a.true_volume}, regularisation {a.regularisation:g}, "
           f"anchors {a.anchors if a.anchors else 'default'}")
     print("seed | phi_J DEM +- u | DEM first persistent bottom pressure > 0 +- u | hand-over | "
           "FEM first persistent bottom load +- u | FEM - DEM | "
@@ -156,7 +157,7 @@ def main() -> None:
     for seed in a.seeds:
         with tempfile.TemporaryDirectory() as d:
             r = case(seed, a.count, a.friction, a.below, a.past, a.steps, Path(d), a.grading, a.true_volume,
-                     a.regularisation, a.anchors)
+                     a.regularisation, a.anchors, a.element_size)
         rows.append(r)
         print(f"{r['seed']} | {r['dem_jamming']:.4f} +- {r['dem_uncertainty']:.4f} | "
               f"{r['dem_any_load']:.4f} +- {r['dem_any_load_uncertainty']:.4f} | {r['handover']:.4f} | "
