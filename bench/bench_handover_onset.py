@@ -43,22 +43,7 @@ from fem_app.pack.generate import generate_packing
 from fem_app.pipeline import run
 from fem_app.precompact.config import PrecompactConfig, resolve_friction
 from fem_app.precompact.runner import run_precompact
-from fem_app.study.jamming import JammingNotFound, jamming_fraction, transmission_jamming
-
-
-def first_persistent_load(vf, bottom) -> tuple[float, float]:
-    """(phi_F, half width): midpoint of the last unloaded step and the next, after which bottom > 0 to the end.
-
-    nan if the bottom is unloaded at the end; (vf[0], 0) if it is loaded from the first step.
-    """
-    vf, bottom = np.asarray(vf, float), np.asarray(bottom, float)
-    unloaded = np.flatnonzero(bottom <= 0.0)
-    if len(unloaded) == 0:
-        return float(vf[0]), 0.0
-    i = int(unloaded[-1])
-    if i == len(vf) - 1:
-        return math.nan, math.nan
-    return 0.5 * (vf[i] + vf[i + 1]), 0.5 * (vf[i + 1] - vf[i])
+from fem_app.study.jamming import JammingNotFound, first_persistent_load, jamming_fraction, transmission_jamming
 
 
 def final_path(vf, values) -> tuple[np.ndarray, np.ndarray]:

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from fem_app.study.history import read_run
-from fem_app.study.jamming import JammingNotFound, run_jamming
+from fem_app.study.jamming import JammingNotFound, first_persistent_load, run_jamming
 
 HEADER = ("| run | particles | friction | DEM phi_J +- u | hand-over | mesh volume error: mean, min, limited | "
           "FEM first persistent bottom load | FEM phi_J (bottom-force criterion) | FEM - DEM +- combined u |\n"
@@ -41,17 +41,6 @@ HEADER = ("| run | particles | friction | DEM phi_J +- u | hand-over | mesh volu
 
 class HandoverInputError(ValueError):
     """A run directory without the files this table is made from."""
-
-
-def first_persistent_load(vf: np.ndarray, bottom: np.ndarray) -> tuple[float, float]:
-    """(midpoint, half width) of the step pair after which ``bottom`` stays > 0 to the end; nan if it ends unloaded."""
-    unloaded = np.flatnonzero(bottom <= 0.0)
-    if len(unloaded) == 0:
-        return float(vf[0]), 0.0
-    i = int(unloaded[-1])
-    if i == len(vf) - 1:
-        return math.nan, math.nan
-    return 0.5 * (vf[i] + vf[i + 1]), 0.5 * (vf[i + 1] - vf[i])
 
 
 def _json(directory: Path, *names: str) -> dict:

@@ -71,6 +71,7 @@ from fem_app.pack.generate import generate_packing
 from fem_app.pipeline import run
 from fem_app.precompact.config import PrecompactConfig, resolve_friction
 from fem_app.precompact.runner import run_precompact
+from fem_app.study.jamming import first_persistent_load
 
 # The step and pass settings these tests were measured with: the single-body values of AUTO_VALUES
 # (the defaults before beds got their own; the bed values take 80 steps or more, minutes more here).
@@ -78,21 +79,6 @@ MEASURED_STEPPING = {k: single for k, (single, _) in AUTO_VALUES.items()
                      if k not in ("regularisation", "linear_solver", "steps")}  # those three are set below
 PACK = {"count": 10, "shape": "sphere", "volume_fraction": 0.3, "box": [0.3, 0.3, 0.6], "seed": 4}
 FRICTION = {"friction": 0.1, "side_wall_friction": 0.0}
-
-
-def first_persistent_load(vf, bottom) -> tuple[float, float]:
-    """(phi_F, half width): midpoint of the last unloaded step and the next; bottom > 0 from there on.
-
-    nan if the bottom is unloaded at the end; (vf[0], 0) if it is loaded from the first step.
-    """
-    vf, bottom = np.asarray(vf, float), np.asarray(bottom, float)
-    unloaded = np.flatnonzero(bottom <= 0.0)
-    if len(unloaded) == 0:
-        return float(vf[0]), 0.0
-    i = int(unloaded[-1])
-    if i == len(vf) - 1:
-        return math.nan, math.nan
-    return 0.5 * (vf[i] + vf[i + 1]), 0.5 * (vf[i + 1] - vf[i])
 
 
 def test_first_persistent_load_brackets_the_last_unloaded_step():

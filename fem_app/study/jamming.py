@@ -195,6 +195,22 @@ def persistent_crossing(x: np.ndarray, y: np.ndarray, level: float) -> float | N
     return float(x[i] + w * (x[i + 1] - x[i]))
 
 
+def first_persistent_load(vf, bottom) -> tuple[float, float]:
+    """(phi_F, half width): the midpoint of the last step without bottom load and the next one,
+    after which ``bottom`` stays > 0 to the end (no threshold), +- half their distance.
+
+    nan if the bottom is unloaded at the end; (vf[0], 0) if it is loaded from the first step.
+    """
+    vf, bottom = np.asarray(vf, float), np.asarray(bottom, float)
+    unloaded = np.flatnonzero(bottom <= 0.0)
+    if len(unloaded) == 0:
+        return float(vf[0]), 0.0
+    i = int(unloaded[-1])
+    if i == len(vf) - 1:
+        return math.nan, math.nan
+    return 0.5 * (vf[i] + vf[i + 1]), 0.5 * (vf[i + 1] - vf[i])
+
+
 def _fit_onset(levels: np.ndarray, crossings: np.ndarray, betas: np.ndarray) -> tuple[float, float, float]:
     """Least-squares phi_k = phi_J + c e_k^(1/beta) over the beta grid: (phi_J, beta, standard error).
 
