@@ -90,3 +90,27 @@ def test_two_sphere_stack_under_mpi_equals_serial():
     for key in ("sphere", "plate", "bottom"):
         assert np.allclose(par[key], ser[key], rtol=1e-8), key
     assert [[len(p) for p in h] for h in par["residuals"]] == [[len(p) for p in h] for h in ser["residuals"]]
+
+
+@pytest.mark.mpi(min_size=2)
+def test_kept_candidate_lists_under_mpi_equal_serial_full_searches():
+    """Under MPI the kept lists (and kept received facets) give the serial full searches' points."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_contact_search import _search_path
+
+    comm = MPI.COMM_WORLD
+    pc, par = _search_path(comm, 0.5)
+    _, ser = _search_path(MPI.COMM_SELF, 0.0)
+    assert pc.list_builds < len(par)
+    for a, b in zip(par, ser):
+        assert a[0].points == b[0].points and a[0].moved == pytest.approx(b[0].moved, abs=1e-14)
+        assert (a[0].new_points, a[0].lost_points) == (b[0].new_points, b[0].lost_points)
+        # this rank's owned-row points are among the serial ones, with the same projection
+        rows = {tuple(r): (l, n) for r, l, n in zip(b[1], b[2], b[3])}
+        for r, l, n, o in zip(a[1], a[2], a[3], a[4]):
+            if o.any():
+                ls, ns = rows[tuple(r)]
+                assert np.allclose(l, ls, atol=1e-12) and np.allclose(n, ns, atol=1e-12)

@@ -5,11 +5,14 @@ import pytest
 from mpi4py import MPI
 
 from fem_app.compress.contact.search import (
+    _group_by_point,
     _narrow,
     body_boxes,
     candidate_body_pairs,
     closest_point_triangle,
+    find_candidates,
     find_projections,
+    project,
 )
 
 
@@ -121,6 +124,63 @@ def test_projections_equal_all_pairs_search():
     assert np.max(np.abs(g[sel] - exact)) < 0.05  # polyhedral approximation of the sphere
 
 
+def _three_spheres():
+    """Triangles, outward normals and bodies of three unit spheres, two of them overlapping."""
+    parts = [_sphere_surface(8, 12, np.array(c), 1.0) for c in [(0, 0, 0), (0.3, 0.1, 1.8), (2.1, 0, 0.2)]]
+    tb = np.repeat([1, 2, 3], [len(p[0]) for p in parts])
+    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]), tb
+
+
+def _normals_like(tri, tn0):
+    """Unit normals of ``tri`` oriented as the reference normals ``tn0``."""
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    n[np.einsum("fi,fi->f", n, tn0) < 0] *= -1
+    return n
+
+
+def test_grouping_by_point_is_the_stable_sort():
+    rng = np.random.default_rng(5)
+    cq = rng.integers(0, 50, 2000)
+    cf = rng.integers(0, 10**6, 2000)
+    offsets, grouped = _group_by_point(cq, cf, 60)
+    order = np.argsort(cq, kind="stable")
+    assert np.array_equal(grouped, cf[order])
+    assert np.array_equal(offsets, np.searchsorted(cq[order], np.arange(61)))
+
+
+def test_candidates_with_a_skin_hold_while_nodes_move_less_than_half_of_it():
+    """The facets within delta + s of each point at one state project exactly as a full search at states
+    whose nodes all moved by less than s / 2 (CandidateLists in particle_contact.py)."""
+    tri0, tn0, tb = _three_spheres()
+    bary = np.array([[1 / 3, 1 / 3, 1 / 3], [0.6, 0.2, 0.2], [0.2, 0.6, 0.2], [0.2, 0.2, 0.6]])
+    qb = np.repeat(tb, 4)
+    qx0 = np.einsum("qk,fki->fqi", bary, tri0).reshape(-1, 3)
+    h = np.full(len(qx0), 0.3)
+    delta, skin = 0.25 * np.ones(len(qx0)), 0.2
+    kept = find_candidates(qx0, qb, delta + skin, tri0, tb, exact=True)
+    assert len(kept[1]) > len(find_candidates(qx0, qb, delta, tri0, tb, exact=True)[1])
+    assert len(kept[1]) < len(find_candidates(qx0, qb, delta + skin, tri0, tb)[1])  # exact: fewer than centroids
+    toward = np.array([-2.1, 0.0, -0.2]) / np.linalg.norm([2.1, 0.0, 0.2])  # sphere 3 towards sphere 1
+
+    def moved(shift):
+        """Sphere 3 translated by ``shift`` towards sphere 1: the nodes move by exactly ``shift``."""
+        tri = tri0.copy()
+        tri[tb == 3] += shift * toward
+        qx, tn = np.einsum("qk,fki->fqi", bary, tri).reshape(-1, 3), _normals_like(tri, tn0)
+        qn = np.repeat(tn, 4, axis=0)
+        return find_projections(qx, qn, qb, delta, h, tri, tn, tb), project(kept, qx, qn, delta, h, tri, tn)
+
+    for shift in (0.0, 0.25 * skin, 0.45 * skin):
+        full, reused = moved(shift)
+        for a, b in zip(full, reused):
+            assert np.array_equal(a, b)
+    assert np.count_nonzero((full[0] >= 0) & (qb == 3)) > np.count_nonzero((moved(0.0)[0][0] >= 0) & (qb == 3))
+    # beyond the skin the kept lists miss facets that came within reach: the comparison can fail
+    full, reused = moved(1.5 * skin)
+    assert np.count_nonzero(full[0] >= 0) > np.count_nonzero(reused[0] >= 0)
+
+
 def test_same_body_never_contacts_itself():
     """Two overlapping sphere surfaces tagged as one body: no contact; as two bodies: contact."""
     a, b = _sphere_surface(8, 12, np.zeros(3), 1.0), _sphere_surface(8, 12, np.array([0, 0, 1.9]), 1.0)
@@ -225,3 +285,50 @@ def test_corner_normals_keep_the_face_normals_of_a_cube():
     tri_n, area = _normals_and_areas(pts, tris)
     cn = corner_normals(tris, tri_n, area)
     assert np.allclose(cn, tri_n[:, None, :], atol=1e-14)
+
+
+def _search_path(comm, skin, steps=16):
+    """Reports and contact points of ParticleContact searches along a path that presses the upper of two
+    blocks 0.4 down and slides it 0.2 (0.025 and 0.0125 per search; the skin is 0.5 x 0.43)."""
+    from dolfinx import fem
+
+    from fem_app.compress.contact import ParticleContact
+    from support.contact_meshes import box_body, join_bodies, place
+
+    b = box_body(4)
+    msh, ct, ft = join_bodies(comm, [place(b), place(b, (0.2, 0.1, 1.02))])
+    V = fem.VectorFunctionSpace(msh, ("Lagrange", 1))
+    x = V.tabulate_dof_coordinates()
+    top = x[:, 2] > 1.01
+    u, up = fem.Function(V), fem.Function(V)
+    pc = ParticleContact(msh, ct, ft, V, 1e3, 0.3, friction=0.1, search_skin=skin)
+    out = []
+    for k in range(steps + 1):
+        a = u.x.array.reshape(-1, 3)
+        t = k / steps
+        a[:, 0] = 0.01 * t * np.sin(3 * x[:, 1] + x[:, 2])
+        a[:, 2] = 0.0
+        a[top, 2] = -0.4 * t
+        a[top, 0] += 0.2 * t * x[top, 1]
+        u.x.scatter_forward()
+        rep = pc.search(u, up)
+        p = pc._pts
+        rows = np.column_stack([p.nodes, p.qi])
+        o = np.lexsort(rows.T[::-1])  # in global node ids: independent of the working-surface order
+        out.append((rep, rows[o], p.lam[o], p.n[o], p.owned[o], pc.keys.copy()))
+    return pc, out
+
+
+def test_kept_candidate_lists_give_the_full_search_along_a_path():
+    """ParticleContact with a search skin finds the same points, reports and matrix pattern as full searches,
+    and rebuilds its lists only when the nodes moved more than 0.45 of the skin."""
+    full_pc, full = _search_path(MPI.COMM_SELF, 0.0)
+    pc, kept = _search_path(MPI.COMM_SELF, 0.5)
+    assert full_pc.list_builds == len(full)
+    assert 2 <= pc.list_builds < len(kept)
+    # points come and go along the path: the lists are exercised, not only kept
+    assert any(r[0].new_points > 0 for r in full[1:]) and any(r[0].lost_points > 0 for r in full[1:])
+    for a, b in zip(full, kept):
+        assert a[0] == b[0]
+        for x, y in zip(a[1:], b[1:]):
+            assert np.array_equal(x, y)

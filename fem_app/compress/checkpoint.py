@@ -36,7 +36,7 @@ NAME = "checkpoint.npz"
 # [compress] keys a resumed run may change: step control, solver choice and output cadence.
 RESUME_MAY_CHANGE = frozenset({
     "steps", "min_step", "max_step", "grow_factor", "easy_iterations", "snes_max_it", "snes_stagnation",
-    "contact_max_passes", "contact_pass_iterations", "linear_solver", "factor_reuse", "line_search",
+    "contact_max_passes", "contact_pass_iterations", "contact_search_skin", "linear_solver", "factor_reuse", "line_search",
     "petsc_options", "fields_every", "checkpoint_every",
 })
 # The files a compression writes into its results directory (removed by --overwrite).

@@ -46,6 +46,7 @@ class CompressConfig:
     contact_margin: float = 0.5  # search radius in cell diameters
     contact_max_passes: int | None = None  # outer search/solve passes per load step (None: auto)
     contact_search_tol: float = 1.0e-3  # projections settled when they move less than this x min cell size
+    contact_search_skin: float = 0.5  # candidate lists kept while nodes move < 0.45 of this x min cell size
     contact_pass_rtol: float | None = None  # stop passes once a pass starts below this x the step's first residual
     contact_pass_iterations: int | None = None  # Newton iterations per pass after the first at most (0: no limit)
     contact_first_pass_factor: float | None = None  # the first pass's Newton stops at this x contact_pass_rtol x R0 (None: auto)
@@ -109,6 +110,7 @@ class CompressConfig:
         require(self.contact_max_passes is None or self.contact_max_passes >= 1, f"{s}.contact_max_passes",
                 "must be >= 1")
         require(self.contact_search_tol > 0, f"{s}.contact_search_tol", "must be > 0")
+        require(self.contact_search_skin >= 0, f"{s}.contact_search_skin", "must be >= 0 (0: a full search every time)")
         require(self.contact_pass_iterations is None or self.contact_pass_iterations >= 0,
                 f"{s}.contact_pass_iterations", "must be >= 0 (0: no limit)")
         require(self.contact_pass_rtol is None or self.contact_pass_rtol >= 0, f"{s}.contact_pass_rtol",

@@ -133,14 +133,14 @@ def uses_particle_contact(mesh, cell_tags, shell_offset, cfg: CompressConfig, ha
 def build_particle_contact(problem, cfg: CompressConfig, friction: float | None = None) -> ParticleContact:
     """ParticleContact of ``problem`` with the contact settings of ``cfg``: friction
     ``cfg.pair_friction`` (or ``friction``), the material law, Nitsche gamma0 (``particle_gamma0``,
-    else ``nitsche_gamma0``) and theta, quadrature degree, search margin and search tolerance."""
+    else ``nitsche_gamma0``) and theta, quadrature degree, search margin, tolerance and skin."""
     from .contact.particle_contact import ParticleContact
 
     gamma0 = cfg.nitsche_gamma0 if cfg.particle_gamma0 is None else cfg.particle_gamma0
     return ParticleContact.from_problem(
         problem, friction=cfg.pair_friction if friction is None else friction, law=cfg.material,
         gamma0=float(gamma0), theta=cfg.nitsche_theta, quadrature_degree=cfg.contact_quadrature_degree,
-        margin=cfg.contact_margin, search_tol=cfg.contact_search_tol)
+        margin=cfg.contact_margin, search_tol=cfg.contact_search_tol, search_skin=cfg.contact_search_skin)
 
 
 def _start(run: _Run, resumed) -> StepState:
@@ -258,6 +258,9 @@ def _summary(run: _Run, state: StepState, status: str, message: str, collective:
         "particle_contact": run.contact is not None,
         "timings_s": _timings(comm, run.solver, run.contact, out, collective),
         "lu_factorisations": run.solver.factorisations,  # with factor_reuse (else null)
+        # particle contact searches of the solver, and how many of them rebuilt the candidate lists
+        "contact_searches": None if run.contact is None else run.contact.searches,
+        "contact_list_builds": None if run.contact is None else run.contact.list_builds,
     }
 
 

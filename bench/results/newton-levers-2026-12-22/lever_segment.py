@@ -43,7 +43,8 @@ def main():
             return ParticleContact.from_problem(
                 problem, friction=cfg.pair_friction if friction is None else friction, law=cfg.material,
                 gamma0=float(gamma0), theta=cfg.nitsche_theta, quadrature_degree=cfg.contact_quadrature_degree,
-                margin=cfg.contact_margin, search_tol=cfg.contact_search_tol, consistent=True)
+                margin=cfg.contact_margin, search_tol=cfg.contact_search_tol, search_skin=cfg.contact_search_skin,
+                consistent=True)
 
         runner.build_particle_contact = build
     dst = out / "np1" / "N50"

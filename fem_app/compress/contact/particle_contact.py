@@ -61,13 +61,14 @@ from .exchange import SurfaceExchange
 from .kernels import (SLIP, STICK, FrozenProjection, KernelOutput, OppositeFacet, PointCoefficients, PointSide,
                       contact_kernel, contact_kernel_consistent)
 from .material_np import LAW_CODES
-from .search import find_projections
+from .search import find_candidates, project
 from .surface import (FACET_VERTS, SurfaceFacets, cell_basis_at_quadrature, corner_normals, facet_quadrature,
                       local_surface, triangle_normals)
 
 
 PATTERN_SLACK = 2.0  # pattern size / current couplings above which the pattern restarts
 PATTERN_GAP = 0.1  # points with a gap below this x their cell diameter are in the matrix pattern
+KEEP_LISTS = 0.45  # candidate lists are kept while no node moved more than this x the skin (CandidateLists)
 
 
 @dataclasses.dataclass
@@ -126,6 +127,24 @@ class ContactPoints:
     key: np.ndarray
 
 
+@dataclasses.dataclass(frozen=True)
+class CandidateLists:
+    """The mid phase's candidate facets of every working quadrature point, kept across searches.
+
+    The facets within delta_q + s of quadrature point q (s the skin, an absolute length;
+    exact closest-point distances) at the working nodes' positions ``x`` (nf_W, 4, 3);
+    ``candidates`` = (offsets, facets) of :func:`~.search.find_candidates`. While every node
+    is within d <= s / 2 of ``x``, they still hold every facet within delta_q of the point: a
+    point and every point of a triangle move by at most d, so a distance changes by at most
+    2 d, and a facet left out (farther than delta_q + s) is still farther than delta_q
+    (a Verlet list: Verlet, Phys. Rev. 159, 98 (1967)). The lists are kept while d <= 0.45 s:
+    the rest covers the narrow phase's 1e-9 h ties.
+    """
+
+    x: np.ndarray
+    candidates: tuple
+
+
 def _per_cell(value, cell_body: np.ndarray, name: str) -> np.ndarray:
     """A float, a {body id: value} mapping or a per-cell array -> per-cell array."""
     if isinstance(value, dict):
@@ -142,6 +161,16 @@ def _per_cell(value, cell_body: np.ndarray, name: str) -> np.ndarray:
     if len(arr) != len(cell_body):
         raise ConfigError(f"{name}: expected one value per local cell ({len(cell_body)}), got {len(arr)}")
     return arr
+
+
+def _all_in_sorted(values: np.ndarray, sorted_keys: np.ndarray) -> bool:
+    """Whether every entry of ``values`` occurs in the ascending array ``sorted_keys``."""
+    if len(values) == 0:
+        return True
+    if len(sorted_keys) == 0:
+        return False
+    pos = np.minimum(np.searchsorted(sorted_keys, values), len(sorted_keys) - 1)
+    return bool(np.all(sorted_keys[pos] == values))
 
 
 def _point_keys(facet_nodes: np.ndarray, fi: np.ndarray, qi: np.ndarray) -> np.ndarray:
@@ -169,11 +198,14 @@ class ParticleContact:
     (bench/README.md, 2026-12-16), so it is an option, not the default.
     ``search_tol``: as a solver contribution, the outer passes stop when the projections move
     less than search_tol x the smallest contact cell diameter and no point appears or vanishes.
+    ``search_skin``: the candidate lists of the mid phase are built with the search radius
+    widened by search_skin x the smallest contact cell diameter and kept while no node moves
+    more than 0.45 of that (:class:`CandidateLists`; 0: the whole search every time).
     """
 
     def __init__(self, mesh, cell_tags, facet_tags, V, youngs_modulus, poisson_ratio, friction=0.0, gamma0=50.0,
                  theta=0, law="neo_hookean", quadrature_degree=4, margin=0.5, cos_min=0.7, shell_offset=None,
-                 smooth_normals=True, consistent=False, search_tol=1.0e-3):
+                 smooth_normals=True, consistent=False, search_tol=1.0e-3, search_skin=0.5):
         if theta != 0:
             raise ConfigError("particle contact: only nitsche_theta = 0 is implemented for particle pairs; set it to 0")
         if friction < 0:
@@ -215,6 +247,11 @@ class ParticleContact:
         h = self.local.diameter()
         self.h_min = self.comm.allreduce(float(h.min()) if len(h) else np.inf, op=MPI.MIN)
         self.search_tol = float(search_tol)
+        if search_skin < 0:
+            raise ConfigError(f"particle contact: search skin {search_skin} must be >= 0 (0 = a full search every time)")
+        self.skin = float(search_skin) * self.h_min if np.isfinite(self.h_min) else 0.0
+        self._lists = None
+        self.list_builds = 0  # searches that rebuilt the candidate lists
         self.last_report = None
         self.searches = 0  # searches made through the solver protocol (begin_step, research)
         self.search_time = 0.0  # wall time (s) of those searches
@@ -247,42 +284,43 @@ class ParticleContact:
 
     # -- search -----------------------------------------------------------------
     def search(self, u, u_prev) -> SearchReport:
-        """(Re)build the contact points on the current surfaces x = X + u (module docstring)."""
+        """(Re)build the contact points on the current surfaces x = X + u (module docstring).
+
+        The candidate lists (and, under MPI, the received facets) are kept from the last
+        search while no surface node has moved more than 0.45 of the skin since they
+        were built; only the narrow phase runs then, with the same result as a full search
+        (:class:`CandidateLists`).
+        """
         u.x.scatter_forward()
         u_prev.x.scatter_forward()
         y_now = self._current_y(u, u_prev)  # the previous points' projections at this u
-        loc = self.local
-        x_loc = loc.X + self._local_values(u)
-        h_loc = loc.diameter()
-        if self.comm.size > 1:
-            fsize = self.comm.allreduce(float(h_loc.max()) if len(h_loc) else 0.0, op=MPI.MAX)
-            reach = (self.margin + 2.0) * fsize
-            self._xch = SurfaceExchange.plan(self.comm, loc, x_loc, self.node_starts, reach)
-            W = loc.concatenate(self._xch.received)
-            xW = np.concatenate([x_loc, W.X[len(loc.lf):] + self._xch.values(self._local_values(u))])
+        xW = self._reusable_positions(u)
+        if xW is None:
+            Wd, xW = self._working_surface(u)
         else:
-            W, xW = loc, x_loc
+            Wd = self._W
+        W, fv, h = Wd.surface, Wd.fv, Wd.h
         nf = len(W.lf)
         r = np.arange(nf)
-        fv = FACET_VERTS[W.lf]
         tri = xW[r[:, None], fv]
         tri_n, tri_area = triangle_normals(xW, W.lf)
-        h = W.diameter()
         nq = len(self.qw)
-        phi = cell_basis_at_quadrature(W.lf, self.bary)  # (nf, nq, 4)
-        qx = np.einsum("fqa,fai->fqi", phi, xW).reshape(-1, 3)
+        qx = np.einsum("fqa,fai->fqi", Wd.phi, xW).reshape(-1, 3)
         qn = np.repeat(tri_n, nq, axis=0)
-        qbody = np.repeat(W.body, nq)
         qh = np.repeat(h, nq)
         fnodes = W.cell_nodes[r[:, None], fv]
         start, end = self.owned_range
-        # a pair is kept when it touches an owned row (a facet vertex of either side) or
-        # lies on an owned facet: the search asks only for those (exact, search.py)
-        wanted = None
-        if self.comm.size > 1:
-            wanted = np.any((fnodes >= start) & (fnodes < end), axis=1) | (W.owner == self.comm.rank)
-        f_opp, lam, n, g = find_projections(qx, qn, qbody, self.margin * qh, qh, tri, tri_n, W.body, self.cos_min,
-                                            qp_facet=np.repeat(r, nq), wanted=wanted)
+        if Wd is not self._W:
+            # a pair is kept when it touches an owned row (a facet vertex of either side) or
+            # lies on an owned facet: the search asks only for those (exact, search.py)
+            wanted = None
+            if self.comm.size > 1:
+                wanted = np.any((fnodes >= start) & (fnodes < end), axis=1) | (W.owner == self.comm.rank)
+            cand = find_candidates(qx, np.repeat(W.body, nq), self.margin * qh + self.skin, tri, W.body,
+                                   qp_facet=np.repeat(r, nq), wanted=wanted, exact=self.skin > 0)
+            self._lists = CandidateLists(x=xW, candidates=cand)
+            self.list_builds += 1
+        f_opp, lam, n, g = project(self._lists.candidates, qx, qn, self.margin * qh, qh, tri, tri_n, self.cos_min)
         q = np.flatnonzero(f_opp >= 0)
         fi, qi, fj = q // nq, q % nq, f_opp[q]
         y = np.einsum("pj,pji->pi", lam[q], tri[fj])
@@ -300,18 +338,21 @@ class ParticleContact:
         # points touching an owned row, and every point of an owned facet (for the diagnostics)
         keep = owned.any(axis=1) | (W.owner[fi] == self.comm.rank)
         old = None if self._pts is None else dataclasses.replace(self._pts, y=y_now)
-        N, area = W.reference_normal_and_area()
-        self._W = WorkingSurface(surface=W, fv=fv, phi=phi, h=h, N=N, area=area, gphi=W.grad_phi())
+        same_surface = self._W is not None and self._W.surface is W  # old fi index the same facets
+        self._W = Wd
         self._pts = ContactPoints(fi=fi[keep], qi=qi[keep], fj=fj[keep], lam=lam[q][keep], n=n[q][keep],
                                   cn=cn[keep], nodes=nodes[keep], owned=owned[keep], y=y[keep],
                                   own_facet=(W.owner[fi[keep]] == self.comm.rank),
                                   key=_point_keys(fnodes, fi[keep], qi[keep]))
-        moved, new_points, lost_points = self._moved(old)
+        moved, new_points, lost_points = self._moved(old, same_surface)
         # the pattern holds the couplings of the points in (or near) contact; a point that
         # closes a larger gap during the pass gets its slots allocated on insertion
-        near = (g[q] < PATTERN_GAP * h[fi])[keep]
+        near = np.flatnonzero((g[q] < PATTERN_GAP * h[fi])[keep])
+        # one row per (cell, opposite facet): the points of a facet share their nodes
+        _, first = np.unique(self._pts.fi[near] * nf + self._pts.fj[near], return_index=True)
+        near = near[first]
         required = assembly.pair_keys(self._pts.nodes[near], self._pts.owned[near], self.n_global)
-        missing = self.keys is None or not np.all(np.isin(required, self.keys))
+        missing = self.keys is None or not _all_in_sorted(required, self.keys)
         if self.comm.allreduce(int(missing), op=MPI.MAX):
             # grow the pattern by what is missing; start afresh once it holds mostly stale couplings
             grown = required if self.keys is None else np.union1d(self.keys, required)
@@ -324,13 +365,56 @@ class ParticleContact:
         return SearchReport(points=npts, pattern_changed=changed, moved=moved, new_points=new_points,
                             lost_points=lost_points)
 
-    def _moved(self, old):
-        """(largest shift of y over points in both searches, new points, lost points), global."""
-        key, own = self._pts.key, self._pts.own_facet
+    def _working_surface(self, u):
+        """(:class:`WorkingSurface`, (nf_W, 4, 3) current cell node positions): the rank's own
+        facets and, under MPI, those it receives within reach (exchange.py), reach widened by the skin."""
+        loc = self.local
+        x_loc = loc.X + self._local_values(u)
+        if self.comm.size > 1:
+            h_loc = loc.diameter()
+            fsize = self.comm.allreduce(float(h_loc.max()) if len(h_loc) else 0.0, op=MPI.MAX)
+            reach = (self.margin + 2.0) * fsize + self.skin
+            self._xch = SurfaceExchange.plan(self.comm, loc, x_loc, self.node_starts, reach)
+            W = loc.concatenate(self._xch.received)
+            xW = np.concatenate([x_loc, W.X[len(loc.lf):] + self._xch.values(self._local_values(u))])
+        else:
+            W, xW = loc, x_loc
+        N, area = W.reference_normal_and_area()
+        Wd = WorkingSurface(surface=W, fv=FACET_VERTS[W.lf], phi=cell_basis_at_quadrature(W.lf, self.bary),
+                            h=W.diameter(), N=N, area=area, gphi=W.grad_phi())
+        return Wd, xW
+
+    def _reusable_positions(self, u):
+        """Current positions (nf_W, 4, 3) on the working surface when the candidate lists still hold, else None.
+
+        They hold while every working node is within 0.45 skin of where it was when the lists
+        were built (:class:`CandidateLists`; the largest move over all ranks, so all ranks decide alike).
+        """
+        if self._lists is None or self.skin <= 0.0:
+            return None
+        xW = self._W.surface.X + self._working_values(u)
+        d = float(np.sqrt(np.max(np.sum((xW - self._lists.x) ** 2, axis=-1)))) if len(xW) else 0.0
+        d = self.comm.allreduce(d, op=MPI.MAX)
+        return xW if d <= KEEP_LISTS * self.skin else None
+
+    def _moved(self, old, same_surface: bool):
+        """(largest shift of y over points in both searches, new points, lost points), global.
+
+        Points are matched by their keys, or, when both searches ran on the same working
+        facets (``same_surface``), by (facet, quadrature point) index, which orders both sets.
+        """
+        own = self._pts.own_facet
         if old is None:
             return 0.0, self.comm.allreduce(int(own.sum()), op=MPI.SUM), 0
-        common, ia, ib = np.intersect1d(key, old.key, return_indices=True)
-        d = np.linalg.norm(self._pts.y[ia] - old.y[ib], axis=1).max() if len(common) else 0.0
+        if same_surface:
+            nq = len(self.qw)
+            ka, kb = self._pts.fi * nq + self._pts.qi, old.fi * nq + old.qi  # both ascending
+            pos = np.minimum(np.searchsorted(kb, ka), max(len(kb) - 1, 0))
+            hit = kb[pos] == ka if len(kb) else np.zeros(len(ka), dtype=bool)
+            ia, ib = np.flatnonzero(hit), pos[hit]
+        else:
+            _, ia, ib = np.intersect1d(self._pts.key, old.key, return_indices=True)
+        d = np.linalg.norm(self._pts.y[ia] - old.y[ib], axis=1).max() if len(ia) else 0.0
         new = int(own.sum()) - int(own[ia].sum())
         lost = int(old.own_facet.sum()) - int(old.own_facet[ib].sum())
         return (float(self.comm.allreduce(d, op=MPI.MAX)), self.comm.allreduce(new, op=MPI.SUM),

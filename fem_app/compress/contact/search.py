@@ -103,13 +103,25 @@ def _narrow(qp_x, qp_n, qp_delta, qp_h, offsets, cand_f, tri, tri_n, cos_min, be
         for k in range(k0, k1):
             f = cand_f[k]
             t = tri[f]
+            j = k - k0
+            # |y - x| >= |c - x| - rho (c: centroid, rho: centroid-to-vertex radius): a facet that
+            # cannot come within delta + tol is left out without its closest point
+            cx = (t[0, 0] + t[1, 0] + t[2, 0]) / 3.0
+            cy = (t[0, 1] + t[1, 1] + t[2, 1]) / 3.0
+            cz = (t[0, 2] + t[1, 2] + t[2, 2]) / 3.0
+            rho2 = 0.0
+            for v in range(3):
+                rho2 = max(rho2, (t[v, 0] - cx) ** 2 + (t[v, 1] - cy) ** 2 + (t[v, 2] - cz) ** 2)
+            reach = qp_delta[q] + tol + np.sqrt(rho2)
+            if (cx - px) ** 2 + (cy - py) ** 2 + (cz - pz) ** 2 > reach * reach:
+                dist[j] = np.inf
+                continue
             la, lb, lc = _closest(px, py, pz, t[0, 0], t[0, 1], t[0, 2], t[1, 0], t[1, 1], t[1, 2],
                                   t[2, 0], t[2, 1], t[2, 2])
             yx = la * t[0, 0] + lb * t[1, 0] + lc * t[2, 0]
             yy = la * t[0, 1] + lb * t[1, 1] + lc * t[2, 1]
             yz = la * t[0, 2] + lb * t[1, 2] + lc * t[2, 2]
             dk = np.sqrt((yx - px) ** 2 + (yy - py) ** 2 + (yz - pz) ** 2)
-            j = k - k0
             dist[j] = dk
             ys[j, 0], ys[j, 1], ys[j, 2] = yx, yy, yz
             bs[j, 0], bs[j, 1], bs[j, 2] = la, lb, lc
@@ -152,6 +164,50 @@ def _narrow(qp_x, qp_n, qp_delta, qp_h, offsets, cand_f, tri, tri_n, cos_min, be
             best_g[q] = s * dmin
 
 
+@numba.njit(cache=True)
+def _group_by_point(cq, cf, nq):
+    """(offsets (nq + 1,), facets grouped by point): a stable counting sort of the pairs (cq, cf) on cq.
+
+    The same order as ``cf[np.argsort(cq, kind="stable")]``, in O(n + nq) rather than O(n log n).
+    """
+    offsets = np.zeros(nq + 1, dtype=np.int64)
+    for k in range(len(cq)):
+        offsets[cq[k] + 1] += 1
+    for q in range(nq):
+        offsets[q + 1] += offsets[q]
+    fill = offsets[:-1].copy()
+    out = np.empty(len(cf), dtype=np.int64)
+    for k in range(len(cq)):
+        q = cq[k]
+        out[fill[q]] = cf[k]
+        fill[q] += 1
+    return offsets, out
+
+
+@numba.njit(cache=True)
+def _within(qp_x, qp_delta, offsets, cand_f, tri):
+    """(offsets, facets) of the candidates whose triangle lies within qp_delta[q] of point q (exact distance)."""
+    nq = qp_x.shape[0]
+    keep = np.zeros(len(cand_f), dtype=np.bool_)
+    out_off = np.zeros(nq + 1, dtype=np.int64)
+    for q in range(nq):
+        px, py, pz = qp_x[q, 0], qp_x[q, 1], qp_x[q, 2]
+        d2max = qp_delta[q] * qp_delta[q]
+        count = 0
+        for k in range(offsets[q], offsets[q + 1]):
+            t = tri[cand_f[k]]
+            la, lb, lc = _closest(px, py, pz, t[0, 0], t[0, 1], t[0, 2], t[1, 0], t[1, 1], t[1, 2],
+                                  t[2, 0], t[2, 1], t[2, 2])
+            dx = la * t[0, 0] + lb * t[1, 0] + lc * t[2, 0] - px
+            dy = la * t[0, 1] + lb * t[1, 1] + lc * t[2, 1] - py
+            dz = la * t[0, 2] + lb * t[1, 2] + lc * t[2, 2] - pz
+            if dx * dx + dy * dy + dz * dz <= d2max:
+                keep[k] = True
+                count += 1
+        out_off[q + 1] = out_off[q] + count
+    return out_off, cand_f[keep]
+
+
 def body_boxes(tri: np.ndarray, body: np.ndarray):
     """(ids, lo, hi): axis-aligned box of the facets of each body (``tri`` (nf,3,3))."""
     order = np.argsort(body, kind="stable")
@@ -188,11 +244,13 @@ def _size_classes(values: np.ndarray, ratio: float = 2.0) -> np.ndarray:
 def _candidates(qp_x, qp_body, qp_delta, tri, tri_body, bpairs, lo, hi, ids):
     """(point, facet) candidate pairs of the mid phase (module docstring, step 2).
 
-    For every candidate body pair (a, b) and each direction: the points of a inside b's box
-    inflated by their margin are queried (``sparse_distance_matrix``) against cKDTrees of
-    b's facet centroids, one tree per facet size class (centroid-to-vertex radius rho within
-    a factor 2), with radius max(delta) + max(rho) of that class. Only facets of the other
-    body of a candidate pair are ever visited, so self-contact never enters.
+    For every body b with candidate partners: the points of its partner bodies inside b's box
+    inflated by their margin are queried together (``sparse_distance_matrix``) against
+    cKDTrees of b's facet centroids, one tree per facet size class (centroid-to-vertex radius
+    rho within a factor 2), with radius max(delta) + max(rho) of that class, and a pair is kept
+    when the centroid is within delta + rho of the point (a necessary condition for the facet
+    to lie within delta). Only facets of the other body of a candidate pair are ever visited,
+    so self-contact never enters.
     """
     slot = {int(b): k for k, b in enumerate(ids)}
     cen = tri.mean(axis=1)
@@ -216,31 +274,98 @@ def _candidates(qp_x, qp_body, qp_delta, tri, tri_body, bpairs, lo, hi, ids):
                            for c in np.unique(fclass[fs])]
         return trees[body]
 
+    # per facet body q, the points of all its partner bodies in one query per size class
+    both = np.concatenate([bpairs, bpairs[:, ::-1]])  # (point body, facet body), both directions
+    both = both[np.lexsort((both[:, 0], both[:, 1]))]
+    empty = np.zeros(0, np.int64)
     out_q, out_f = [], []
-    for a, b in bpairs:
-        for p, q in ((int(a), int(b)), (int(b), int(a))):
-            idx = q_of_body.get(p)
-            if idx is None:
-                continue
-            k = slot[q]
-            d = qp_delta[idx, None]
-            idx = idx[np.all((qp_x[idx] >= lo[k] - d) & (qp_x[idx] <= hi[k] + d), axis=1)]
-            if len(idx) == 0:
-                continue
-            qtree = cKDTree(qp_x[idx])
-            dq = float(qp_delta[idx].max())
-            for fs, ftree, rmax in facet_trees(q):
-                sdm = qtree.sparse_distance_matrix(ftree, dq + rmax, output_type="ndarray")
-                out_q.append(idx[sdm["i"]])
-                out_f.append(fs[sdm["j"]])
+    starts = np.flatnonzero(np.r_[True, both[1:, 1] != both[:-1, 1]])
+    for s0, s1 in zip(starts, np.r_[starts[1:], len(both)]):
+        q = int(both[s0, 1])
+        idx = np.concatenate([q_of_body.get(int(p), empty) for p in both[s0:s1, 0]])
+        if len(idx) == 0:
+            continue
+        k = slot[q]
+        d = qp_delta[idx, None]
+        idx = idx[np.all((qp_x[idx] >= lo[k] - d) & (qp_x[idx] <= hi[k] + d), axis=1)]
+        if len(idx) == 0:
+            continue
+        qtree = cKDTree(qp_x[idx])
+        dq = float(qp_delta[idx].max())
+        for fs, ftree, rmax in facet_trees(q):
+            sdm = qtree.sparse_distance_matrix(ftree, dq + rmax, output_type="ndarray")
+            qs, fsel = idx[sdm["i"]], fs[sdm["j"]]
+            # the tree radius is the class's largest; a facet farther than delta_q + rho_f
+            # from its centroid is farther than delta_q from the point (the slack keeps the
+            # narrow phase's 1e-9 h ties): dropping it cannot change the result
+            near = sdm["v"] <= (qp_delta[qs] + rho[fsel]) * (1.0 + 1e-6)
+            out_q.append(qs[near])
+            out_f.append(fsel[near])
     if not out_q:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
     return np.concatenate(out_q).astype(np.int64), np.concatenate(out_f).astype(np.int64)
 
 
+def find_candidates(qp_x, qp_body, qp_delta, tri, tri_body, qp_facet=None, wanted=None, exact=False):
+    """Broad and mid phase (module docstring, steps 1-2): candidate facets of every quadrature point.
+
+    Returns (offsets (nq + 1,), facets): the candidates of point q are
+    ``facets[offsets[q]:offsets[q + 1]]``, every facet of another body that can lie within
+    ``qp_delta[q]`` of the point (a superset: centroid within delta + rho), or with ``exact``
+    only those that do (closest-point distance <= delta). ``wanted`` and ``qp_facet`` as in
+    :func:`find_projections`.
+    """
+    nq = len(qp_x)
+    none = np.zeros(nq + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    if nq == 0 or len(tri) == 0:
+        return none
+    dmax = float(qp_delta.max())
+    ids, lo, hi = body_boxes(tri, tri_body)
+    bpairs = candidate_body_pairs(ids, lo, hi, dmax)
+    if len(bpairs) == 0:
+        return none
+    cq, cf = _candidates(qp_x, qp_body, qp_delta, tri, tri_body, bpairs, lo, hi, ids)
+    if wanted is not None and len(cq):
+        # points of unwanted facets: only those with a wanted candidate facet
+        need = np.zeros(nq, dtype=bool)
+        need[cq[wanted[cf]]] = True
+        need |= wanted[qp_facet]
+        sel = need[cq]
+        cq, cf = cq[sel], cf[sel]
+    grouped = _group_by_point(cq, cf, nq)
+    if exact:
+        return _within(np.ascontiguousarray(qp_x), np.ascontiguousarray(qp_delta, dtype=float), *grouped,
+                       np.ascontiguousarray(tri))
+    return grouped
+
+
+def project(candidates, qp_x, qp_n, qp_delta, qp_h, tri, tri_n, cos_min: float = 0.7):
+    """Narrow phase (module docstring, step 3) over ``candidates`` = (offsets, facets) of :func:`find_candidates`.
+
+    Returns (facet (nq,) index into ``tri`` or -1, barycentrics (nq,3), normal n (nq,3), gap g (nq,)).
+    Candidates found with a larger ``qp_delta`` (a skin) give the same result: only facets
+    within ``qp_delta`` of the point are accepted.
+    """
+    nq = len(qp_x)
+    best_f = np.full(nq, -1, dtype=np.int64)
+    best_bary = np.zeros((nq, 3))
+    best_n = np.zeros((nq, 3))
+    best_g = np.zeros(nq)
+    offsets, cf = candidates
+    if nq == 0 or len(cf) == 0:
+        return best_f, best_bary, best_n, best_g
+    _narrow(
+        np.ascontiguousarray(qp_x), np.ascontiguousarray(qp_n), np.ascontiguousarray(qp_delta, dtype=float),
+        np.ascontiguousarray(qp_h, dtype=float), offsets, cf, np.ascontiguousarray(tri), np.ascontiguousarray(tri_n),
+        float(cos_min), best_f, best_bary, best_n, best_g,
+    )
+    return best_f, best_bary, best_n, best_g
+
+
 def find_projections(qp_x, qp_n, qp_body, qp_delta, qp_h, tri, tri_n, tri_body, cos_min: float = 0.7,
                      qp_facet=None, wanted=None):
-    """Closest valid opposite facet of every quadrature point (module docstring).
+    """Closest valid opposite facet of every quadrature point (module docstring): :func:`project` of
+    :func:`find_candidates`.
 
     Returns (facet (nq,) index into ``tri`` or -1, barycentrics (nq,3), normal n (nq,3), gap g (nq,)).
 
@@ -251,32 +376,5 @@ def find_projections(qp_x, qp_n, qp_body, qp_delta, qp_h, tri, tri_n, tri_body, 
     pair would change the closest facet of such a point) only when one of its candidates is
     wanted; the other points get -1 without a narrow phase.
     """
-    nq = len(qp_x)
-    best_f = np.full(nq, -1, dtype=np.int64)
-    best_bary = np.zeros((nq, 3))
-    best_n = np.zeros((nq, 3))
-    best_g = np.zeros(nq)
-    if nq == 0 or len(tri) == 0:
-        return best_f, best_bary, best_n, best_g
-    dmax = float(qp_delta.max())
-    ids, lo, hi = body_boxes(tri, tri_body)
-    bpairs = candidate_body_pairs(ids, lo, hi, dmax)
-    if len(bpairs) == 0:
-        return best_f, best_bary, best_n, best_g
-    cq, cf = _candidates(qp_x, qp_body, qp_delta, tri, tri_body, bpairs, lo, hi, ids)
-    if wanted is not None and len(cq):
-        # points of unwanted facets: only those with a wanted candidate facet
-        need = np.zeros(nq, dtype=bool)
-        need[cq[wanted[cf]]] = True
-        need |= wanted[qp_facet]
-        sel = need[cq]
-        cq, cf = cq[sel], cf[sel]
-    order = np.argsort(cq, kind="stable")
-    cq, cf = cq[order], cf[order]
-    offsets = np.searchsorted(cq, np.arange(nq + 1)).astype(np.int64)
-    _narrow(
-        np.ascontiguousarray(qp_x), np.ascontiguousarray(qp_n), np.ascontiguousarray(qp_delta, dtype=float),
-        np.ascontiguousarray(qp_h, dtype=float), offsets, cf, np.ascontiguousarray(tri), np.ascontiguousarray(tri_n),
-        float(cos_min), best_f, best_bary, best_n, best_g,
-    )
-    return best_f, best_bary, best_n, best_g
+    cand = find_candidates(qp_x, qp_body, qp_delta, tri, tri_body, qp_facet=qp_facet, wanted=wanted)
+    return project(cand, qp_x, qp_n, qp_delta, qp_h, tri, tri_n, cos_min)
