@@ -5,8 +5,9 @@ Loads a mesh written by the mesh stage (e.g. a bed of the study), builds
 u = 0 three times: the first call builds the candidate lists (broad and mid phase, then
 the narrow phase), the later ones reuse them (narrow phase only; with skin 0 every call is
 a full search). Prints per skin: the candidate (point, facet) pairs, the contact points
-found, the wall time of the first call and the mean of the later ones, and the narrow
-phase alone (max over ranks). The contact points are checked to be the same for every skin::
+found, the CPU time of the first call and the mean of the later ones, and the narrow phase
+of the last call alone (CPU seconds of the process, max over ranks: the figures hold on a
+shared machine, where wall times do not). The contact points are checked to be the same for every skin::
 
     .venv/bin/python bench/bench_search_skin.py MESH.xdmf [--skins 0 0.25 0.5 1]
     mpirun -n 2 .venv/bin/python bench/bench_search_skin.py MESH.xdmf
@@ -41,9 +42,9 @@ def main():
     project = pcmod.project
 
     def timed_project(*a, **k):
-        t = time.perf_counter()
+        t = time.process_time()
         out = project(*a, **k)
-        narrow_time[0] += time.perf_counter() - t
+        narrow_time[0] += time.process_time() - t
         return out
 
     pcmod.project = timed_project
@@ -55,9 +56,9 @@ def main():
         for _ in range(3):
             narrow_time[0] = 0.0
             comm.Barrier()
-            t = time.perf_counter()
+            t = time.process_time()
             rep = pc.search(u, up)
-            times.append(comm.allreduce(time.perf_counter() - t, op=MPI.MAX))
+            times.append(comm.allreduce(time.process_time() - t, op=MPI.MAX))
         narrow = comm.allreduce(narrow_time[0], op=MPI.MAX)
         pairs = comm.allreduce(len(pc._lists.candidates[1]), op=MPI.SUM)
         rows = np.column_stack([pc._pts.nodes, pc._pts.qi])
@@ -67,8 +68,8 @@ def main():
         same = comm.allreduce(int(np.array_equal(found, reference)), op=MPI.MIN)
         if comm.rank == 0:
             print(f"skin {skin:4.2f}: candidate pairs {pairs:9d}, contact points {rep.points:7d}, "
-                  f"first search {times[0]:6.3f} s, later searches {np.mean(times[1:]):6.3f} s "
-                  f"(narrow phase {narrow:6.3f} s), lists built {pc.list_builds}, "
+                  f"first search {times[0]:6.3f} s CPU, later searches {np.mean(times[1:]):6.3f} s "
+                  f"(narrow phase of the last {narrow:6.3f} s), lists built {pc.list_builds}, "
                   f"points as skin {args.skins[0]}: {'yes' if same else 'NO'}", flush=True)
 
 

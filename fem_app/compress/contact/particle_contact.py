@@ -132,8 +132,8 @@ class CandidateLists:
     """The mid phase's candidate facets of every working quadrature point, kept across searches.
 
     The facets within delta_q + s of quadrature point q (s the skin, an absolute length;
-    exact closest-point distances) at the working nodes' positions ``x`` (nf_W, 4, 3);
-    ``candidates`` = (offsets, facets) of :func:`~.search.find_candidates`. While every node
+    exact closest-point distances) at the working nodes' positions ``x`` (nf_W, 4, 3), from
+    :func:`~.search.find_candidates`, kept for the points that have any. While every node
     is within d <= s / 2 of ``x``, they still hold every facet within delta_q of the point: a
     point and every point of a triangle move by at most d, so a distance changes by at most
     2 d, and a facet left out (farther than delta_q + s) is still farther than delta_q
@@ -142,7 +142,8 @@ class CandidateLists:
     """
 
     x: np.ndarray
-    candidates: tuple
+    points: np.ndarray  # working quadrature points (facet x nq + index) that have candidates, ascending
+    candidates: tuple  # (offsets, facets) of those points
 
 
 def _per_cell(value, cell_body: np.ndarray, name: str) -> np.ndarray:
@@ -305,9 +306,6 @@ class ParticleContact:
         tri = xW[r[:, None], fv]
         tri_n, tri_area = triangle_normals(xW, W.lf)
         nq = len(self.qw)
-        qx = np.einsum("fqa,fai->fqi", Wd.phi, xW).reshape(-1, 3)
-        qn = np.repeat(tri_n, nq, axis=0)
-        qh = np.repeat(h, nq)
         fnodes = W.cell_nodes[r[:, None], fv]
         start, end = self.owned_range
         if Wd is not self._W:
@@ -316,22 +314,30 @@ class ParticleContact:
             wanted = None
             if self.comm.size > 1:
                 wanted = np.any((fnodes >= start) & (fnodes < end), axis=1) | (W.owner == self.comm.rank)
-            cand = find_candidates(qx, np.repeat(W.body, nq), self.margin * qh + self.skin, tri, W.body,
-                                   qp_facet=np.repeat(r, nq), wanted=wanted, exact=self.skin > 0)
-            self._lists = CandidateLists(x=xW, candidates=cand)
+            qh = np.repeat(h, nq)
+            offsets, cf = find_candidates(np.einsum("fqa,fai->fqi", Wd.phi, xW).reshape(-1, 3), np.repeat(W.body, nq),
+                                          self.margin * qh + self.skin, tri, W.body, qp_facet=np.repeat(r, nq),
+                                          wanted=wanted, exact=self.skin > 0)
+            points = np.flatnonzero(np.diff(offsets))  # the rest have no candidate
+            self._lists = CandidateLists(x=xW, points=points, candidates=(np.append(offsets[points], offsets[-1]), cf))
             self.list_builds += 1
-        f_opp, lam, n, g = project(self._lists.candidates, qx, qn, self.margin * qh, qh, tri, tri_n, self.cos_min)
-        q = np.flatnonzero(f_opp >= 0)
-        fi, qi, fj = q // nq, q % nq, f_opp[q]
-        y = np.einsum("pj,pji->pi", lam[q], tri[fj])
-        cn = np.zeros((len(q), 3, 3))
-        if self.smooth_normals and len(q):
+        # the narrow phase on the points with candidates
+        p = self._lists.points
+        fp, qp = p // nq, p % nq
+        qx = np.einsum("pa,pai->pi", Wd.phi[fp, qp], xW[fp])
+        f_opp, lam, n, g = project(self._lists.candidates, qx, tri_n[fp], self.margin * h[fp], h[fp], tri, tri_n,
+                                   self.cos_min)
+        s = np.flatnonzero(f_opp >= 0)
+        fi, qi, fj = fp[s], qp[s], f_opp[s]
+        lam, n, g, xq = lam[s], n[s], g[s], qx[s]
+        y = np.einsum("pj,pji->pi", lam, tri[fj])
+        cn = np.zeros((len(s), 3, 3))
+        if self.smooth_normals and len(s):
             # n = -(sum_j lambda_j n_j)/|.| from the corner normals of the opposite facet, g = (y - x) . n
             cn = corner_normals(fnodes, tri_n, tri_area)[fj]
-            ns = -np.einsum("pj,pji->pi", lam[q], cn)
-            ns /= np.linalg.norm(ns, axis=1)[:, None]
-            n[q] = ns
-            g[q] = np.einsum("pi,pi->p", y - qx[q], ns)
+            n = -np.einsum("pj,pji->pi", lam, cn)
+            n /= np.linalg.norm(n, axis=1)[:, None]
+            g = np.einsum("pi,pi->p", y - xq, n)
         nodes = np.concatenate([W.cell_nodes[fi], fnodes[fj]], axis=1)
         owned = (nodes >= start) & (nodes < end)
         owned[np.arange(len(fi)), W.lf[fi]] = False  # the cell vertex off the facet carries no residual
@@ -340,14 +346,14 @@ class ParticleContact:
         old = None if self._pts is None else dataclasses.replace(self._pts, y=y_now)
         same_surface = self._W is not None and self._W.surface is W  # old fi index the same facets
         self._W = Wd
-        self._pts = ContactPoints(fi=fi[keep], qi=qi[keep], fj=fj[keep], lam=lam[q][keep], n=n[q][keep],
+        self._pts = ContactPoints(fi=fi[keep], qi=qi[keep], fj=fj[keep], lam=lam[keep], n=n[keep],
                                   cn=cn[keep], nodes=nodes[keep], owned=owned[keep], y=y[keep],
                                   own_facet=(W.owner[fi[keep]] == self.comm.rank),
                                   key=_point_keys(fnodes, fi[keep], qi[keep]))
         moved, new_points, lost_points = self._moved(old, same_surface)
         # the pattern holds the couplings of the points in (or near) contact; a point that
         # closes a larger gap during the pass gets its slots allocated on insertion
-        near = np.flatnonzero((g[q] < PATTERN_GAP * h[fi])[keep])
+        near = np.flatnonzero((g < PATTERN_GAP * h[fi])[keep])
         # one row per (cell, opposite facet): the points of a facet share their nodes
         _, first = np.unique(self._pts.fi[near] * nf + self._pts.fj[near], return_index=True)
         near = near[first]

@@ -104,18 +104,6 @@ def _narrow(qp_x, qp_n, qp_delta, qp_h, offsets, cand_f, tri, tri_n, cos_min, be
             f = cand_f[k]
             t = tri[f]
             j = k - k0
-            # |y - x| >= |c - x| - rho (c: centroid, rho: centroid-to-vertex radius): a facet that
-            # cannot come within delta + tol is left out without its closest point
-            cx = (t[0, 0] + t[1, 0] + t[2, 0]) / 3.0
-            cy = (t[0, 1] + t[1, 1] + t[2, 1]) / 3.0
-            cz = (t[0, 2] + t[1, 2] + t[2, 2]) / 3.0
-            rho2 = 0.0
-            for v in range(3):
-                rho2 = max(rho2, (t[v, 0] - cx) ** 2 + (t[v, 1] - cy) ** 2 + (t[v, 2] - cz) ** 2)
-            reach = qp_delta[q] + tol + np.sqrt(rho2)
-            if (cx - px) ** 2 + (cy - py) ** 2 + (cz - pz) ** 2 > reach * reach:
-                dist[j] = np.inf
-                continue
             la, lb, lc = _closest(px, py, pz, t[0, 0], t[0, 1], t[0, 2], t[1, 0], t[1, 1], t[1, 2],
                                   t[2, 0], t[2, 1], t[2, 2])
             yx = la * t[0, 0] + lb * t[1, 0] + lc * t[2, 0]
