@@ -195,8 +195,9 @@ class ParticleContact:
     normal interpolated there follow the iterate, with their exact linearisation
     (:func:`~.kernels.contact_kernel_consistent`); with False (the default) the projection
     is frozen between searches (:func:`~.kernels.contact_kernel`). Past jamming on the
-    50-particle benchmark bed the consistent variant needed 1.24x more Newton iterations
-    (bench/README.md, 2026-12-16), so it is an option, not the default.
+    50-particle benchmark bed the consistent variant needed 1.24x more Newton iterations near
+    the onset (bench/README.md, 2026-12-16) and 1.19x deep past jamming (2026-12-25), so it is an
+    option, not the default.
     ``search_tol``: as a solver contribution, the outer passes stop when the projections move
     less than search_tol x the smallest contact cell diameter and no point appears or vanishes.
     ``search_skin``: the candidate lists of the mid phase are built with the search radius
