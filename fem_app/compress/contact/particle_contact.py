@@ -164,6 +164,23 @@ def _per_cell(value, cell_body: np.ndarray, name: str) -> np.ndarray:
     return arr
 
 
+@dataclasses.dataclass(frozen=True)
+class PointStatic:
+    """Per contact point, the kernel inputs fixed between two searches (:class:`~.kernels.PointSide` and
+    :class:`~.kernels.PointCoefficients` without the positions and increments): reference basis
+    gradients, basis values, reference normal, weight w0, Lame parameters, Nitsche gamma, and the
+    opposite facet's local cell vertices ``fvj`` (n, 3)."""
+
+    grad_phi: np.ndarray
+    phi: np.ndarray
+    N: np.ndarray
+    w0: np.ndarray
+    mu: np.ndarray
+    lmbda: np.ndarray
+    gamma: np.ndarray
+    fvj: np.ndarray
+
+
 def _all_in_sorted(values: np.ndarray, sorted_keys: np.ndarray) -> bool:
     """Whether every entry of ``values`` occurs in the ascending array ``sorted_keys``."""
     if len(values) == 0:
@@ -253,6 +270,7 @@ class ParticleContact:
             raise ConfigError(f"particle contact: search skin {search_skin} must be >= 0 (0 = a full search every time)")
         self.skin = float(search_skin) * self.h_min if np.isfinite(self.h_min) else 0.0
         self._lists = None
+        self._static = None
         self.list_builds = 0  # searches that rebuilt the candidate lists
         self.last_report = None
         self.searches = 0  # searches made through the solver protocol (begin_step, research)
@@ -347,6 +365,7 @@ class ParticleContact:
         old = None if self._pts is None else dataclasses.replace(self._pts, y=y_now)
         same_surface = self._W is not None and self._W.surface is W  # old fi index the same facets
         self._W = Wd
+        self._static = None
         self._pts = ContactPoints(fi=fi[keep], qi=qi[keep], fj=fj[keep], lam=lam[keep], n=n[keep],
                                   cn=cn[keep], nodes=nodes[keep], owned=owned[keep], y=y[keep],
                                   own_facet=(W.owner[fi[keep]] == self.comm.rank),
@@ -438,6 +457,17 @@ class ParticleContact:
         return np.einsum("pj,pji->pi", lam, xW[fj[:, None], fv[fj]])
 
     # -- evaluation -------------------------------------------------------------
+    def _point_static(self) -> "PointStatic":
+        """The per-point inputs of the kernels that stay fixed until the next search (cached)."""
+        if self._static is None:
+            pts, Wd = self._pts, self._W
+            W, fi = Wd.surface, pts.fi
+            c = np.ascontiguousarray
+            self._static = PointStatic(grad_phi=c(Wd.gphi[fi]), phi=c(Wd.phi[fi, pts.qi]), N=c(Wd.N[fi]),
+                                       w0=c(self.qw[pts.qi] * 2.0 * Wd.area[fi]), mu=c(W.mu[fi]), lmbda=c(W.lmbda[fi]),
+                                       gamma=c(self.gamma0 * W.E[fi] / Wd.h[fi]), fvj=c(Wd.fv[pts.fj]))
+        return self._static
+
     def _evaluate(self, u, u_prev, want_jac: bool, only=None):
         """Kernel outputs for the points ``only`` (all by default): res, jac, p, g, state, active, lambda.
 
@@ -454,27 +484,28 @@ class ParticleContact:
         uW = self._working_values(u)
         dW = uW - self._working_values(u_prev)
         xW = W.X + uW
+        st = self._point_static()
 
         def run(idx, jac_wanted):
-            fi, qi, fj = pts.fi[idx], pts.qi[idx], pts.fj[idx]
-            fvj = Wd.fv[fj]
+            every = len(idx) == len(pts.fi)  # idx is then arange: the cached arrays as they are
+
+            def take(a):
+                return a if every else np.ascontiguousarray(a[idx])
+
+            fi, fj, fvj = take(pts.fi), take(pts.fj), take(st.fvj)
             npt = len(fi)
             out = KernelOutput(res=np.zeros((npt, 21)), jac=np.zeros((npt, 21, 21) if jac_wanted else (1, 21, 21)),
                                p=np.zeros(npt), g=np.zeros(npt), state=np.zeros(npt, dtype=np.int64),
                                lam=np.array(pts.lam[idx]))
             if npt:
-                pt = PointSide(x=np.ascontiguousarray(xW[fi]), grad_phi=np.ascontiguousarray(Wd.gphi[fi]),
-                               phi=np.ascontiguousarray(Wd.phi[fi, qi]), N=np.ascontiguousarray(Wd.N[fi]),
-                               w0=self.qw[qi] * 2.0 * Wd.area[fi], du=np.ascontiguousarray(dW[fi]))
-                facet = OppositeFacet(y=np.ascontiguousarray(xW[fj[:, None], fvj]),
-                                      du=np.ascontiguousarray(dW[fj[:, None], fvj]))
-                coef = PointCoefficients(mu=W.mu[fi], lmbda=W.lmbda[fi], gamma=self.gamma0 * W.E[fi] / Wd.h[fi])
+                pt = PointSide(x=xW[fi], grad_phi=take(st.grad_phi), phi=take(st.phi), N=take(st.N), w0=take(st.w0),
+                               du=dW[fi])
+                facet = OppositeFacet(y=xW[fj[:, None], fvj], du=dW[fj[:, None], fvj])
+                coef = PointCoefficients(mu=take(st.mu), lmbda=take(st.lmbda), gamma=take(st.gamma))
                 if self.consistent:
-                    contact_kernel_consistent(pt, facet, np.ascontiguousarray(pts.cn[idx]), coef, self.friction,
-                                              self.law, jac_wanted, out)
+                    contact_kernel_consistent(pt, facet, take(pts.cn), coef, self.friction, self.law, jac_wanted, out)
                 else:
-                    proj = FrozenProjection(lam=np.ascontiguousarray(pts.lam[idx]),
-                                            n=np.ascontiguousarray(pts.n[idx]))
+                    proj = FrozenProjection(lam=take(pts.lam), n=take(pts.n))
                     contact_kernel(pt, facet, proj, coef, self.friction, self.law, jac_wanted, out)
             return out.res, out.jac, out.p, out.g, out.state, out.lam
 
