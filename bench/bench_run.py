@@ -2,7 +2,8 @@
 
 For each particle count N (default 50, 200, 500): N Table-2 ellipsoids (Yi, Wang & Sastry
 2006) in a box of aspect 1 : 1 : 2 at the initial volume fraction ``--initial-vf`` (pack
-fraction, default 0.55 as in the main demo), friction 0.1 (side walls frictionless), compressed to the (mesh) volume fraction
+fraction, default 0.55 as in the main demo), friction ``--friction`` (default 0.1; Table 3's 1000-particle
+case: 0.5; side walls frictionless), compressed to the (mesh) volume fraction
 ``--final-vf`` (default 0.70). Prints per run: wall time, load reached, steps, Newton
 iterations, the time split (contact search, contact assembly, bulk assembly, linear solve,
 matrix setup, output; max over ranks), the ratio of the compression time to its floor (Newton
@@ -64,7 +65,7 @@ def _lu_options(args, comm) -> tuple[str, ...]:
 
 def compress_config(args, comm) -> CompressConfig:
     """The [compress] configuration of the benchmark from its command-line ``args``."""
-    return CompressConfig(final_volume_fraction=args.final_vf, friction=0.1, side_wall_friction=0.0,
+    return CompressConfig(final_volume_fraction=args.final_vf, friction=args.friction, side_wall_friction=0.0,
                           regularisation=args.regularisation, steps=args.steps, easy_iterations=8, grow_factor=2.0,
                           max_step=args.max_step,
                           linear_solver=args.linear_solver, factor_reuse=bool(args.factor_reuse),
@@ -175,6 +176,7 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--initial-vf", type=float, default=0.55, help="packing fraction (as the main demo)")
     ap.add_argument("--final-vf", type=float, default=0.70)
     ap.add_argument("--element-size", type=float, default=0.5)
+    ap.add_argument("--friction", type=float, default=0.1, help="particle-particle and plate friction (0.5 in Table 3)")
     ap.add_argument("--regularisation", type=float, default=1e-2)
     ap.add_argument("--linear-solver", default="particles", choices=("particles", "mumps", "gamg"))
     ap.add_argument("--serial-lu", default="petsc", choices=("petsc", "mumps"), help="LU package of serial runs")
