@@ -111,7 +111,8 @@ def test_projections_equal_all_pairs_search():
     cq, cf = np.concatenate(cq), np.concatenate(cf)
     offsets = np.searchsorted(cq, np.arange(len(qx) + 1)).astype(np.int64)
     bf, bl, bn, bg = np.full(len(qx), -1), np.zeros((len(qx), 3)), np.zeros((len(qx), 3)), np.zeros(len(qx))
-    _narrow(qx, qn, delta, h, offsets, cf.astype(np.int64), tri, tn, 0.7, bf, bl, bn, bg)
+    _narrow(qx, qn, delta, h, np.arange(len(qx)), offsets, cf.astype(np.int64), np.zeros(0), tri, tn, 0.7, bf, bl, bn,
+            bg)
     assert np.count_nonzero(f >= 0) > 20
     assert np.array_equal(f, bf)
     assert np.allclose(g, bg) and np.allclose(lam, bl) and np.allclose(n, bn)
@@ -169,15 +170,19 @@ def test_candidates_with_a_skin_hold_while_nodes_move_less_than_half_of_it():
         tri[tb == 3] += shift * toward
         qx, tn = np.einsum("qk,fki->fqi", bary, tri).reshape(-1, 3), _normals_like(tri, tn0)
         qn = np.repeat(tn, 4, axis=0)
-        return find_projections(qx, qn, qb, delta, h, tri, tn, tb), project(kept, qx, qn, delta, h, tri, tn)
+        return (find_projections(qx, qn, qb, delta, h, tri, tn, tb), project(kept, qx, qn, delta, h, tri, tn),
+                lambda bound: project(kept, qx, qn, delta, h, tri, tn, moved=bound))
 
     for shift in (0.0, 0.25 * skin, 0.45 * skin):
-        full, reused = moved(shift)
-        for a, b in zip(full, reused):
+        full, reused, bounded = moved(shift)
+        for a, b, c in zip(full, reused, bounded(shift)):
             assert np.array_equal(a, b)
+            assert np.array_equal(a, c)  # skipping what cannot have come within delta changes nothing
+    # the bound is used: claiming no motion after a move of 0.45 s skips facets that did come within delta
+    assert np.count_nonzero(bounded(0.0)[0] >= 0) < np.count_nonzero(full[0] >= 0)
     assert np.count_nonzero((full[0] >= 0) & (qb == 3)) > np.count_nonzero((moved(0.0)[0][0] >= 0) & (qb == 3))
     # beyond the skin the kept lists miss facets that came within reach: the comparison can fail
-    full, reused = moved(1.5 * skin)
+    full, reused, _ = moved(1.5 * skin)
     assert np.count_nonzero(full[0] >= 0) > np.count_nonzero(reused[0] >= 0)
 
 

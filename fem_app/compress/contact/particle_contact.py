@@ -139,11 +139,17 @@ class CandidateLists:
     2 d, and a facet left out (farther than delta_q + s) is still farther than delta_q
     (a Verlet list: Verlet, Phys. Rev. 159, 98 (1967)). The lists are kept while d <= 0.45 s:
     the rest covers the narrow phase's 1e-9 h ties.
+
+    The narrow phase then skips what cannot be within delta_q: with every node within d of
+    ``x``, a candidate at distance r when the lists were built is now at least r - 2 d away,
+    and a point whose ``nearest`` candidate was r_min away has none within delta_q once
+    r_min - 2 d > delta_q (:func:`~.search.project`).
     """
 
     x: np.ndarray
     points: np.ndarray  # working quadrature points (facet x nq + index) that have candidates, ascending
-    candidates: tuple  # (offsets, facets) of those points
+    candidates: tuple  # (offsets, facets, distances at x) of those points; distances None without a skin
+    nearest: np.ndarray | None  # (len(points),) distance of each point's nearest candidate at x (None: no skin)
 
 
 def _per_cell(value, cell_body: np.ndarray, name: str) -> np.ndarray:
@@ -314,7 +320,7 @@ class ParticleContact:
         u.x.scatter_forward()
         u_prev.x.scatter_forward()
         y_now = self._current_y(u, u_prev)  # the previous points' projections at this u
-        xW = self._reusable_positions(u)
+        xW, moved = self._reusable_positions(u)
         if xW is None:
             Wd, xW = self._working_surface(u)
         else:
@@ -334,18 +340,26 @@ class ParticleContact:
             if self.comm.size > 1:
                 wanted = np.any((fnodes >= start) & (fnodes < end), axis=1) | (W.owner == self.comm.rank)
             qh = np.repeat(h, nq)
-            offsets, cf = find_candidates(np.einsum("fqa,fai->fqi", Wd.phi, xW).reshape(-1, 3), np.repeat(W.body, nq),
-                                          self.margin * qh + self.skin, tri, W.body, qp_facet=np.repeat(r, nq),
-                                          wanted=wanted, exact=self.skin > 0)
+            offsets, cf, dist = find_candidates(np.einsum("fqa,fai->fqi", Wd.phi, xW).reshape(-1, 3),
+                                                np.repeat(W.body, nq), self.margin * qh + self.skin, tri, W.body,
+                                                qp_facet=np.repeat(r, nq), wanted=wanted, exact=self.skin > 0)
             points = np.flatnonzero(np.diff(offsets))  # the rest have no candidate
-            self._lists = CandidateLists(x=xW, points=points, candidates=(np.append(offsets[points], offsets[-1]), cf))
+            kept = np.append(offsets[points], offsets[-1])
+            nearest = None if dist is None or len(points) == 0 else np.minimum.reduceat(dist, kept[:-1])
+            self._lists = CandidateLists(x=xW, points=points, candidates=(kept, cf, dist), nearest=nearest)
             self.list_builds += 1
-        # the narrow phase on the points with candidates
-        p = self._lists.points
+            moved = 0.0
+        # the narrow phase on the points that may have a facet within delta (CandidateLists)
+        L = self._lists
+        rows = np.arange(len(L.points))
+        if L.nearest is not None:
+            hp = h[L.points // nq]
+            rows = np.flatnonzero(L.nearest - 2.0 * moved <= self.margin * hp + 2e-9 * hp)
+        p = L.points[rows]
         fp, qp = p // nq, p % nq
         qx = np.einsum("pa,pai->pi", Wd.phi[fp, qp], xW[fp])
-        f_opp, lam, n, g = project(self._lists.candidates, qx, tri_n[fp], self.margin * h[fp], h[fp], tri, tri_n,
-                                   self.cos_min)
+        f_opp, lam, n, g = project(L.candidates, qx, tri_n[fp], self.margin * h[fp], h[fp], tri, tri_n,
+                                   self.cos_min, rows=rows, moved=moved)
         s = np.flatnonzero(f_opp >= 0)
         fi, qi, fj = fp[s], qp[s], f_opp[s]
         lam, n, g, xq = lam[s], n[s], g[s], qx[s]
@@ -411,17 +425,18 @@ class ParticleContact:
         return Wd, xW
 
     def _reusable_positions(self, u):
-        """Current positions (nf_W, 4, 3) on the working surface when the candidate lists still hold, else None.
+        """(current positions (nf_W, 4, 3) on the working surface, largest node move d since the
+        lists were built) when the candidate lists still hold, else (None, None).
 
         They hold while every working node is within 0.45 skin of where it was when the lists
         were built (:class:`CandidateLists`; the largest move over all ranks, so all ranks decide alike).
         """
         if self._lists is None or self.skin <= 0.0:
-            return None
+            return None, None
         xW = self._W.surface.X + self._working_values(u)
         d = float(np.sqrt(np.max(np.sum((xW - self._lists.x) ** 2, axis=-1)))) if len(xW) else 0.0
         d = self.comm.allreduce(d, op=MPI.MAX)
-        return xW if d <= KEEP_LISTS * self.skin else None
+        return (xW, d) if d <= KEEP_LISTS * self.skin else (None, None)
 
     def _moved(self, old, same_surface: bool):
         """(largest shift of y over points in both searches, new points, lost points), global.

@@ -78,29 +78,39 @@ def closest_point_triangle(p, a, b, c):
 
 
 @numba.njit(cache=True)
-def _narrow(qp_x, qp_n, qp_delta, qp_h, offsets, cand_f, tri, tri_n, cos_min, best_f, best_bary, best_n, best_g):
+def _narrow(qp_x, qp_n, qp_delta, qp_h, rows, offsets, cand_f, lower, tri, tri_n, cos_min, best_f, best_bary, best_n,
+            best_g):
     """Closest valid candidate facet per quadrature point (module docstring, step 3).
 
-    Candidates of point q are cand_f[offsets[q]:offsets[q+1]]. The inside/outside sign and
+    Point q (the q-th row of the ``qp_*`` arrays) has the candidates
+    cand_f[offsets[r]:offsets[r+1]], r = rows[q]. The inside/outside sign and
     the filters use the pseudo-normal of the closest feature: the sum of the normals of all
     candidate facets at the minimal distance (one facet for a face point, both facets of
     an edge, the facets around a vertex), so a point beside an edge is not taken as inside.
+    A candidate whose distance is known to be at least ``lower[k]`` > delta_q + 2 tol is
+    skipped: it can neither be accepted nor tie with an accepted facet (an empty ``lower``:
+    no bound).
     """
     nq = qp_x.shape[0]
+    bounded = len(lower) > 0
     kmax = 0
     for q in range(nq):
-        kmax = max(kmax, offsets[q + 1] - offsets[q])
+        kmax = max(kmax, offsets[rows[q] + 1] - offsets[rows[q]])
     dist = np.empty(kmax)
     ys = np.empty((kmax, 3))
     bs = np.empty((kmax, 3))
     for q in range(nq):
-        k0, k1 = offsets[q], offsets[q + 1]
+        k0, k1 = offsets[rows[q]], offsets[rows[q] + 1]
         if k1 == k0:
             continue
         px, py, pz = qp_x[q, 0], qp_x[q, 1], qp_x[q, 2]
         tol = 1e-9 * qp_h[q]
+        far = qp_delta[q] + 2.0 * tol
         dmin = np.inf
         for k in range(k0, k1):
+            if bounded and lower[k] > far:
+                dist[k - k0] = np.inf
+                continue
             f = cand_f[k]
             t = tri[f]
             j = k - k0
@@ -174,9 +184,10 @@ def _group_by_point(cq, cf, nq):
 
 @numba.njit(cache=True)
 def _within(qp_x, qp_delta, offsets, cand_f, tri):
-    """(offsets, facets) of the candidates whose triangle lies within qp_delta[q] of point q (exact distance)."""
+    """(offsets, facets, distances) of the candidates whose triangle lies within qp_delta[q] of point q (exact distance)."""
     nq = qp_x.shape[0]
     keep = np.zeros(len(cand_f), dtype=np.bool_)
+    dist = np.empty(len(cand_f))
     out_off = np.zeros(nq + 1, dtype=np.int64)
     for q in range(nq):
         px, py, pz = qp_x[q, 0], qp_x[q, 1], qp_x[q, 2]
@@ -189,11 +200,13 @@ def _within(qp_x, qp_delta, offsets, cand_f, tri):
             dx = la * t[0, 0] + lb * t[1, 0] + lc * t[2, 0] - px
             dy = la * t[0, 1] + lb * t[1, 1] + lc * t[2, 1] - py
             dz = la * t[0, 2] + lb * t[1, 2] + lc * t[2, 2] - pz
-            if dx * dx + dy * dy + dz * dz <= d2max:
+            d2 = dx * dx + dy * dy + dz * dz
+            if d2 <= d2max:
                 keep[k] = True
+                dist[k] = np.sqrt(d2)
                 count += 1
         out_off[q + 1] = out_off[q] + count
-    return out_off, cand_f[keep]
+    return out_off, cand_f[keep], dist[keep]
 
 
 def body_boxes(tri: np.ndarray, body: np.ndarray):
@@ -297,14 +310,14 @@ def _candidates(qp_x, qp_body, qp_delta, tri, tri_body, bpairs, lo, hi, ids):
 def find_candidates(qp_x, qp_body, qp_delta, tri, tri_body, qp_facet=None, wanted=None, exact=False):
     """Broad and mid phase (module docstring, steps 1-2): candidate facets of every quadrature point.
 
-    Returns (offsets (nq + 1,), facets): the candidates of point q are
+    Returns (offsets (nq + 1,), facets, distances): the candidates of point q are
     ``facets[offsets[q]:offsets[q + 1]]``, every facet of another body that can lie within
-    ``qp_delta[q]`` of the point (a superset: centroid within delta + rho), or with ``exact``
-    only those that do (closest-point distance <= delta). ``wanted`` and ``qp_facet`` as in
-    :func:`find_projections`.
+    ``qp_delta[q]`` of the point (a superset: centroid within delta + rho; distances None),
+    or with ``exact`` only those that do, with their closest-point distances (<= delta).
+    ``wanted`` and ``qp_facet`` as in :func:`find_projections`.
     """
     nq = len(qp_x)
-    none = np.zeros(nq + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    none = np.zeros(nq + 1, dtype=np.int64), np.zeros(0, dtype=np.int64), (np.zeros(0) if exact else None)
     if nq == 0 or len(tri) == 0:
         return none
     dmax = float(qp_delta.max())
@@ -324,28 +337,35 @@ def find_candidates(qp_x, qp_body, qp_delta, tri, tri_body, qp_facet=None, wante
     if exact:
         return _within(np.ascontiguousarray(qp_x), np.ascontiguousarray(qp_delta, dtype=float), *grouped,
                        np.ascontiguousarray(tri))
-    return grouped
+    return grouped + (None,)
 
 
-def project(candidates, qp_x, qp_n, qp_delta, qp_h, tri, tri_n, cos_min: float = 0.7):
-    """Narrow phase (module docstring, step 3) over ``candidates`` = (offsets, facets) of :func:`find_candidates`.
+def project(candidates, qp_x, qp_n, qp_delta, qp_h, tri, tri_n, cos_min: float = 0.7, rows=None, moved=None):
+    """Narrow phase (module docstring, step 3) over ``candidates`` = (offsets, facets, distances) of
+    :func:`find_candidates`.
 
     Returns (facet (nq,) index into ``tri`` or -1, barycentrics (nq,3), normal n (nq,3), gap g (nq,)).
     Candidates found with a larger ``qp_delta`` (a skin) give the same result: only facets
-    within ``qp_delta`` of the point are accepted.
+    within ``qp_delta`` of the point are accepted. ``rows`` (nq,): the candidate row of each
+    point (default: point q has row q). ``moved``: the largest distance any point or triangle
+    node has moved since the candidates' distances were measured; a distance then is at
+    least the stored one - 2 moved, and candidates farther than delta by that bound are
+    skipped (the same result, cheaper; None or no distances: every candidate is projected).
     """
     nq = len(qp_x)
     best_f = np.full(nq, -1, dtype=np.int64)
     best_bary = np.zeros((nq, 3))
     best_n = np.zeros((nq, 3))
     best_g = np.zeros(nq)
-    offsets, cf = candidates
+    offsets, cf, dist = candidates
     if nq == 0 or len(cf) == 0:
         return best_f, best_bary, best_n, best_g
+    rows = np.arange(nq) if rows is None else np.ascontiguousarray(rows, dtype=np.int64)
+    lower = np.zeros(0) if dist is None or moved is None else dist - 2.0 * moved
     _narrow(
         np.ascontiguousarray(qp_x), np.ascontiguousarray(qp_n), np.ascontiguousarray(qp_delta, dtype=float),
-        np.ascontiguousarray(qp_h, dtype=float), offsets, cf, np.ascontiguousarray(tri), np.ascontiguousarray(tri_n),
-        float(cos_min), best_f, best_bary, best_n, best_g,
+        np.ascontiguousarray(qp_h, dtype=float), rows, offsets, cf, lower, np.ascontiguousarray(tri),
+        np.ascontiguousarray(tri_n), float(cos_min), best_f, best_bary, best_n, best_g,
     )
     return best_f, best_bary, best_n, best_g
 
