@@ -61,7 +61,7 @@ from .exchange import SurfaceExchange
 from .kernels import (SLIP, STICK, FrozenProjection, KernelOutput, OppositeFacet, PointCoefficients, PointSide,
                       contact_kernel, contact_kernel_consistent)
 from .material_np import LAW_CODES
-from .search import find_candidates, project
+from .search import find_candidates, project, within_reach
 from .surface import (FACET_VERTS, SurfaceFacets, cell_basis_at_quadrature, corner_normals, facet_quadrature,
                       local_surface, triangle_normals)
 
@@ -351,10 +351,11 @@ class ParticleContact:
             moved = 0.0
         # the narrow phase on the points that may have a facet within delta (CandidateLists)
         L = self._lists
-        rows = np.arange(len(L.points))
-        if L.nearest is not None:
+        if L.nearest is None:
+            rows = np.arange(len(L.points))
+        else:
             hp = h[L.points // nq]
-            rows = np.flatnonzero(L.nearest - 2.0 * moved <= self.margin * hp + 2e-9 * hp)
+            rows = np.flatnonzero(within_reach(L.nearest, moved, self.margin * hp, hp))
         p = L.points[rows]
         fp, qp = p // nq, p % nq
         qx = np.einsum("pa,pai->pi", Wd.phi[fp, qp], xW[fp])

@@ -32,6 +32,16 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 
+TIE = 1e-9  # facets within TIE x h of the nearest distance are the closest feature's (narrow phase)
+
+
+def within_reach(distance, moved, qp_delta, qp_h):
+    """Whether a facet at ``distance`` from a point when measured can lie within ``qp_delta`` of it after
+    every point and node moved by at most ``moved`` (distance - 2 moved <= delta + 2 TIE h); those
+    farther can neither be accepted nor tie with an accepted facet (:func:`_narrow` skips them)."""
+    return distance - 2.0 * moved <= qp_delta + 2.0 * TIE * qp_h
+
+
 @numba.njit(cache=True, inline="always")
 def _closest(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     """Barycentrics (l_a, l_b, l_c) of the point of triangle abc closest to p (Ericson 5.1.5), scalar form."""
@@ -87,9 +97,8 @@ def _narrow(qp_x, qp_n, qp_delta, qp_h, rows, offsets, cand_f, lower, tri, tri_n
     the filters use the pseudo-normal of the closest feature: the sum of the normals of all
     candidate facets at the minimal distance (one facet for a face point, both facets of
     an edge, the facets around a vertex), so a point beside an edge is not taken as inside.
-    A candidate whose distance is known to be at least ``lower[k]`` > delta_q + 2 tol is
-    skipped: it can neither be accepted nor tie with an accepted facet (an empty ``lower``:
-    no bound).
+    A candidate whose distance is known to be at least ``lower[k]`` > delta_q + 2 TIE h is
+    skipped (:func:`within_reach`; an empty ``lower``: no bound).
     """
     nq = qp_x.shape[0]
     bounded = len(lower) > 0
@@ -104,7 +113,7 @@ def _narrow(qp_x, qp_n, qp_delta, qp_h, rows, offsets, cand_f, lower, tri, tri_n
         if k1 == k0:
             continue
         px, py, pz = qp_x[q, 0], qp_x[q, 1], qp_x[q, 2]
-        tol = 1e-9 * qp_h[q]
+        tol = TIE * qp_h[q]
         far = qp_delta[q] + 2.0 * tol
         dmin = np.inf
         for k in range(k0, k1):
