@@ -163,7 +163,16 @@ def test_run_under_mpi_equals_serial(tmp_path, monkeypatch, per_rank):
     world.barrier()
     par, ser = read_rows(f"{base}/np/history.csv"), read_rows(f"{base}/serial/history.csv")
     assert len(par) == len(ser)
+    # Parallel MUMPS is not bitwise reproducible (its dynamic scheduling), so the two runs agree to the
+    # solver's tolerance, not to round-off: the residual is a nodal force vector converged to snes_atol, and
+    # a displacement is known to snes_atol over the particles' stiffness E a. Before anything is loaded the
+    # forces here are ~1e-7, the drag's remainder, so a relative tolerance alone would test noise.
+    from fem_app.compress.config import CompressConfig
+
+    atol = CompressConfig().snes_atol
+    abs_tol = {"plate_force": atol, "bottom_force": atol, "volume_fraction": 1e-12,
+               "max_penetration": atol / (CompressConfig().youngs_modulus * 0.06)}
     for a, b in zip(ser, par):
-        for k in ("plate_force", "bottom_force", "volume_fraction", "max_penetration"):
-            assert b[k] == pytest.approx(a[k], rel=1e-6, abs=1e-12), k
+        for k, tol in abs_tol.items():
+            assert b[k] == pytest.approx(a[k], rel=1e-6, abs=tol), k
         assert b["contact_pairs"] == a["contact_pairs"]
