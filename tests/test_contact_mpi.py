@@ -93,8 +93,10 @@ def test_two_sphere_stack_under_mpi_equals_serial():
 
 
 @pytest.mark.mpi(min_size=2)
-def test_kept_candidate_lists_under_mpi_equal_serial_full_searches():
-    """Under MPI the kept lists (and kept received facets) give the serial full searches' points."""
+@pytest.mark.parametrize("drift", [0.0, 0.1])
+def test_kept_candidate_lists_under_mpi_equal_serial_full_searches(drift):
+    """Under MPI the kept lists (and kept received facets) give the serial full searches' points, also
+    while the whole assembly drifts by more than half the skin per search (lists.py)."""
     import sys
     from pathlib import Path
 
@@ -102,9 +104,9 @@ def test_kept_candidate_lists_under_mpi_equal_serial_full_searches():
     from test_contact_search import _search_path
 
     comm = MPI.COMM_WORLD
-    pc, par = _search_path(comm, 0.5)
-    _, ser = _search_path(MPI.COMM_SELF, 0.0)
-    assert pc.list_builds < len(par)
+    pc, par = _search_path(comm, 0.5, drift=drift)
+    _, ser = _search_path(MPI.COMM_SELF, 0.0, drift=drift)
+    assert pc.list_builds < len(par) / 2
     for a, b in zip(par, ser):
         assert a[0].points == b[0].points and a[0].moved == pytest.approx(b[0].moved, abs=1e-14)
         assert (a[0].new_points, a[0].lost_points) == (b[0].new_points, b[0].lost_points)

@@ -152,7 +152,7 @@ def test_grouping_by_point_is_the_stable_sort():
 
 def test_candidates_with_a_skin_hold_while_nodes_move_less_than_half_of_it():
     """The facets within delta + s of each point at one state project exactly as a full search at states
-    whose nodes all moved by less than s / 2 (CandidateLists in particle_contact.py)."""
+    whose nodes all moved by less than s / 2 (lists.py)."""
     tri0, tn0, tb = _three_spheres()
     bary = np.array([[1 / 3, 1 / 3, 1 / 3], [0.6, 0.2, 0.2], [0.2, 0.6, 0.2], [0.2, 0.2, 0.6]])
     qb = np.repeat(tb, 4)
@@ -171,14 +171,15 @@ def test_candidates_with_a_skin_hold_while_nodes_move_less_than_half_of_it():
         qx, tn = np.einsum("qk,fki->fqi", bary, tri).reshape(-1, 3), _normals_like(tri, tn0)
         qn = np.repeat(tn, 4, axis=0)
         return (find_projections(qx, qn, qb, delta, h, tri, tn, tb), project(kept, qx, qn, delta, h, tri, tn),
-                lambda bound: project(kept, qx, qn, delta, h, tri, tn, moved=bound))
+                lambda bound: project(kept, qx, qn, delta, h, tri, tn, approach=bound))
 
     for shift in (0.0, 0.25 * skin, 0.45 * skin):
         full, reused, bounded = moved(shift)
         for a, b, c in zip(full, reused, bounded(shift)):
             assert np.array_equal(a, b)
             assert np.array_equal(a, c)  # skipping what cannot have come within delta changes nothing
-    # the bound is used: claiming no motion after a move of 0.45 s skips facets that did come within delta
+    # (sphere 3 approached the others by exactly ``shift``: the tightest valid bound)
+    # the bound is used: claiming no approach after a move of 0.45 s skips facets that did come within delta
     assert np.count_nonzero(bounded(0.0)[0] >= 0) < np.count_nonzero(full[0] >= 0)
     assert np.count_nonzero((full[0] >= 0) & (qb == 3)) > np.count_nonzero((moved(0.0)[0][0] >= 0) & (qb == 3))
     # beyond the skin the kept lists miss facets that came within reach: the comparison can fail
@@ -292,9 +293,10 @@ def test_corner_normals_keep_the_face_normals_of_a_cube():
     assert np.allclose(cn, tri_n[:, None, :], atol=1e-14)
 
 
-def _search_path(comm, skin, steps=16):
+def _search_path(comm, skin, steps=16, drift=0.0):
     """Reports and contact points of ParticleContact searches along a path that presses the upper of two
-    blocks 0.4 down and slides it 0.2 (0.025 and 0.0125 per search; the skin is 0.5 x 0.43)."""
+    blocks 0.4 down and slides it 0.2 (0.025 and 0.0125 per search; the skin is 0.5 x 0.43), both blocks
+    moving down by a further ``drift`` per search."""
     from dolfinx import fem
 
     from fem_app.compress.contact import ParticleContact
@@ -315,6 +317,7 @@ def _search_path(comm, skin, steps=16):
         a[:, 2] = 0.0
         a[top, 2] = -0.4 * t
         a[top, 0] += 0.2 * t * x[top, 1]
+        a[:, 2] -= drift * k
         u.x.scatter_forward()
         rep = pc.search(u, up)
         p = pc._pts
@@ -324,13 +327,16 @@ def _search_path(comm, skin, steps=16):
     return pc, out
 
 
-def test_kept_candidate_lists_give_the_full_search_along_a_path():
+@pytest.mark.parametrize("drift", [0.0, 0.1])
+def test_kept_candidate_lists_give_the_full_search_along_a_path(drift):
     """ParticleContact with a search skin finds the same points, reports and matrix pattern as full searches,
-    and rebuilds its lists only when the nodes moved more than 0.45 of the skin."""
-    full_pc, full = _search_path(MPI.COMM_SELF, 0.0)
-    pc, kept = _search_path(MPI.COMM_SELF, 0.5)
+    and rebuilds its lists only when the blocks may have approached each other by more than 0.9 of the skin.
+    A common drift of 0.1 per search (every node moves more than 0.45 skin each time) changes neither:
+    the lists follow the blocks' relative motion (lists.py)."""
+    full_pc, full = _search_path(MPI.COMM_SELF, 0.0, drift=drift)
+    pc, kept = _search_path(MPI.COMM_SELF, 0.5, drift=drift)
     assert full_pc.list_builds == len(full)
-    assert 2 <= pc.list_builds < len(kept)
+    assert 2 <= pc.list_builds < len(kept) / 2
     # points come and go along the path: the lists are exercised, not only kept
     assert any(r[0].new_points > 0 for r in full[1:]) and any(r[0].lost_points > 0 for r in full[1:])
     for a, b in zip(full, kept):

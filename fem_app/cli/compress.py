@@ -39,7 +39,7 @@ HELP = {
     "contact_margin": "particle contact search radius in cell diameters",
     "contact_max_passes": "outer passes (search, solve) per load step for large sliding",
     "contact_search_tol": "contact projections are settled when they move less than this x the smallest cell",
-    "contact_search_skin": "keep the contact candidate lists while no node moves more than 0.45 of this x the smallest cell (0: full searches)",
+    "contact_search_skin": "keep the contact candidate lists while no two bodies approach each other by more than 0.9 of this x the smallest cell (0: full searches)",
     "contact_pass_rtol": "stop the outer passes once a pass starts below this x the step's first Newton residual",
     "contact_pass_iterations": "Newton iterations of each pass after the first at most (0: no limit)",
     "contact_first_pass_factor": "solve the first pass of a step to this x --contact-pass-rtol x its first Newton residual",

@@ -46,7 +46,7 @@ class CompressConfig:
     contact_margin: float = 0.5  # search radius in cell diameters
     contact_max_passes: int | None = None  # outer search/solve passes per load step (None: auto)
     contact_search_tol: float = 1.0e-3  # projections settled when they move less than this x min cell size
-    contact_search_skin: float = 0.5  # candidate lists kept while nodes move < 0.45 of this x min cell size
+    contact_search_skin: float = 0.5  # candidate lists kept while nothing approached by > 0.9 of this x min cell size
     contact_pass_rtol: float | None = None  # stop passes once a pass starts below this x the step's first residual
     contact_pass_iterations: int | None = None  # Newton iterations per pass after the first at most (0: no limit)
     contact_first_pass_factor: float | None = None  # the first pass's Newton stops at this x contact_pass_rtol x R0 (None: auto)

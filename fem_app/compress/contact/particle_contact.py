@@ -58,6 +58,7 @@ from ...mesh.tags import particle_of_tag
 from ..materials import lame
 from . import assembly
 from .exchange import SurfaceExchange
+from .lists import KEEP, BodyGroups, CandidateLists, body_spheres, relative_approach
 from .kernels import (SLIP, STICK, FrozenProjection, KernelOutput, OppositeFacet, PointCoefficients, PointSide,
                       contact_kernel, contact_kernel_consistent)
 from .material_np import LAW_CODES
@@ -68,7 +69,6 @@ from .surface import (FACET_VERTS, SurfaceFacets, cell_basis_at_quadrature, corn
 
 PATTERN_SLACK = 2.0  # pattern size / current couplings above which the pattern restarts
 PATTERN_GAP = 0.1  # points with a gap below this x their cell diameter are in the matrix pattern
-KEEP_LISTS = 0.45  # candidate lists are kept while no node moved more than this x the skin (CandidateLists)
 
 
 @dataclasses.dataclass
@@ -125,31 +125,6 @@ class ContactPoints:
     y: np.ndarray
     own_facet: np.ndarray
     key: np.ndarray
-
-
-@dataclasses.dataclass(frozen=True)
-class CandidateLists:
-    """The mid phase's candidate facets of every working quadrature point, kept across searches.
-
-    The facets within delta_q + s of quadrature point q (s the skin, an absolute length;
-    exact closest-point distances) at the working nodes' positions ``x`` (nf_W, 4, 3), from
-    :func:`~.search.find_candidates`, kept for the points that have any. While every node
-    is within d <= s / 2 of ``x``, they still hold every facet within delta_q of the point: a
-    point and every point of a triangle move by at most d, so a distance changes by at most
-    2 d, and a facet left out (farther than delta_q + s) is still farther than delta_q
-    (a Verlet list: Verlet, Phys. Rev. 159, 98 (1967)). The lists are kept while d <= 0.45 s:
-    the rest covers the narrow phase's 1e-9 h ties.
-
-    The narrow phase then skips what cannot be within delta_q: with every node within d of
-    ``x``, a candidate at distance r when the lists were built is now at least r - 2 d away,
-    and a point whose ``nearest`` candidate was r_min away has none within delta_q once
-    r_min - 2 d > delta_q (:func:`~.search.project`).
-    """
-
-    x: np.ndarray
-    points: np.ndarray  # working quadrature points (facet x nq + index) that have candidates, ascending
-    candidates: tuple  # (offsets, facets, distances at x) of those points; distances None without a skin
-    nearest: np.ndarray | None  # (len(points),) distance of each point's nearest candidate at x (None: no skin)
 
 
 def _per_cell(value, cell_body: np.ndarray, name: str) -> np.ndarray:
@@ -224,8 +199,9 @@ class ParticleContact:
     ``search_tol``: as a solver contribution, the outer passes stop when the projections move
     less than search_tol x the smallest contact cell diameter and no point appears or vanishes.
     ``search_skin``: the candidate lists of the mid phase are built with the search radius
-    widened by search_skin x the smallest contact cell diameter and kept while no node moves
-    more than 0.45 of that (:class:`CandidateLists`; 0: the whole search every time).
+    widened by search_skin x the smallest contact cell diameter and kept while no point and facet
+    can have approached each other by more than 0.9 of that, by the nodes' largest move or by the
+    bodies' relative motion (lists.py; 0: the whole search every time).
     """
 
     def __init__(self, mesh, cell_tags, facet_tags, V, youngs_modulus, poisson_ratio, friction=0.0, gamma0=50.0,
@@ -275,6 +251,11 @@ class ParticleContact:
         if search_skin < 0:
             raise ConfigError(f"particle contact: search skin {search_skin} must be >= 0 (0 = a full search every time)")
         self.skin = float(search_skin) * self.h_min if np.isfinite(self.h_min) else 0.0
+        # the farthest any search or exchange decision looks (the exchange reach, exchange.py): a
+        # body pair farther apart than that at a list build cannot matter before it has closed the gap
+        h_max = self.comm.allreduce(float(h.max()) if len(h) else 0.0, op=MPI.MAX)
+        self.reach = (self.margin + 2.0) * h_max + self.skin
+        self._groups = BodyGroups.of(self.local.body, self.comm)
         self._lists = None
         self._static = None
         self.list_builds = 0  # searches that rebuilt the candidate lists
@@ -313,14 +294,14 @@ class ParticleContact:
         """(Re)build the contact points on the current surfaces x = X + u (module docstring).
 
         The candidate lists (and, under MPI, the received facets) are kept from the last
-        search while no surface node has moved more than 0.45 of the skin since they
-        were built; only the narrow phase runs then, with the same result as a full search
-        (:class:`CandidateLists`).
+        search while no point and facet can have approached each other by more than 0.9 of the
+        skin since they were built (:meth:`_reusable_positions`); only the narrow phase runs then,
+        with the same result as a full search (lists.py).
         """
         u.x.scatter_forward()
         u_prev.x.scatter_forward()
         y_now = self._current_y(u, u_prev)  # the previous points' projections at this u
-        xW, moved = self._reusable_positions(u)
+        xW, approach = self._reusable_positions(u)
         if xW is None:
             Wd, xW = self._working_surface(u)
         else:
@@ -346,21 +327,23 @@ class ParticleContact:
             points = np.flatnonzero(np.diff(offsets))  # the rest have no candidate
             kept = np.append(offsets[points], offsets[-1])
             nearest = None if dist is None or len(points) == 0 else np.minimum.reduceat(dist, kept[:-1])
-            self._lists = CandidateLists(x=xW, points=points, candidates=(kept, cf, dist), nearest=nearest)
+            spheres = body_spheres(self._groups, xW[:len(self.local.lf)], self.comm) if self.skin > 0 else None
+            self._lists = CandidateLists(x=xW, points=points, candidates=(kept, cf, dist), nearest=nearest,
+                                         spheres=spheres)
             self.list_builds += 1
-            moved = 0.0
-        # the narrow phase on the points that may have a facet within delta (CandidateLists)
+            approach = 0.0
+        # the narrow phase on the points that may have a facet within delta (lists.py)
         L = self._lists
         if L.nearest is None:
             rows = np.arange(len(L.points))
         else:
             hp = h[L.points // nq]
-            rows = np.flatnonzero(within_reach(L.nearest, moved, self.margin * hp, hp))
+            rows = np.flatnonzero(within_reach(L.nearest, approach, self.margin * hp, hp))
         p = L.points[rows]
         fp, qp = p // nq, p % nq
         qx = np.einsum("pa,pai->pi", Wd.phi[fp, qp], xW[fp])
         f_opp, lam, n, g = project(L.candidates, qx, tri_n[fp], self.margin * h[fp], h[fp], tri, tri_n,
-                                   self.cos_min, rows=rows, moved=moved)
+                                   self.cos_min, rows=rows, approach=approach)
         s = np.flatnonzero(f_opp >= 0)
         fi, qi, fj = fp[s], qp[s], f_opp[s]
         lam, n, g, xq = lam[s], n[s], g[s], qx[s]
@@ -412,10 +395,7 @@ class ParticleContact:
         loc = self.local
         x_loc = loc.X + self._local_values(u)
         if self.comm.size > 1:
-            h_loc = loc.diameter()
-            fsize = self.comm.allreduce(float(h_loc.max()) if len(h_loc) else 0.0, op=MPI.MAX)
-            reach = (self.margin + 2.0) * fsize + self.skin
-            self._xch = SurfaceExchange.plan(self.comm, loc, x_loc, self.node_starts, reach)
+            self._xch = SurfaceExchange.plan(self.comm, loc, x_loc, self.node_starts, self.reach)
             W = loc.concatenate(self._xch.received)
             xW = np.concatenate([x_loc, W.X[len(loc.lf):] + self._xch.values(self._local_values(u))])
         else:
@@ -426,18 +406,25 @@ class ParticleContact:
         return Wd, xW
 
     def _reusable_positions(self, u):
-        """(current positions (nf_W, 4, 3) on the working surface, largest node move d since the
-        lists were built) when the candidate lists still hold, else (None, None).
+        """(current positions (nf_W, 4, 3) on the working surface, the most a point and a facet can have
+        approached each other since the lists were built) when the candidate lists still hold, else
+        (None, None).
 
-        They hold while every working node is within 0.45 skin of where it was when the lists
-        were built (:class:`CandidateLists`; the largest move over all ranks, so all ranks decide alike).
+        They hold while that approach is at most 0.9 skin by either bound of lists.py: twice the
+        largest node move, or the bodies' relative motion (their mean translations subtracted). The
+        same decision and bound on every rank.
         """
         if self._lists is None or self.skin <= 0.0:
             return None, None
         xW = self._W.surface.X + self._working_values(u)
-        d = float(np.sqrt(np.max(np.sum((xW - self._lists.x) ** 2, axis=-1)))) if len(xW) else 0.0
-        d = self.comm.allreduce(d, op=MPI.MAX)
-        return (xW, d) if d <= KEEP_LISTS * self.skin else (None, None)
+        dx = xW - self._lists.x
+        d = float(np.sqrt(np.max(np.sum(dx ** 2, axis=-1)))) if len(xW) else 0.0
+        absolute = 2.0 * self.comm.allreduce(d, op=MPI.MAX)
+        holds, relative = relative_approach(self._groups, self._lists.spheres, dx[:len(self.local.lf)], self.reach,
+                                            self.skin, self.comm)
+        if absolute <= KEEP * self.skin or holds:
+            return xW, min(absolute, relative) if holds else absolute
+        return None, None
 
     def _moved(self, old, same_surface: bool):
         """(largest shift of y over points in both searches, new points, lost points), global.

@@ -35,11 +35,12 @@ from scipy.spatial import cKDTree
 TIE = 1e-9  # facets within TIE x h of the nearest distance are the closest feature's (narrow phase)
 
 
-def within_reach(distance, moved, qp_delta, qp_h):
+def within_reach(distance, approach, qp_delta, qp_h):
     """Whether a facet at ``distance`` from a point when measured can lie within ``qp_delta`` of it after
-    every point and node moved by at most ``moved`` (distance - 2 moved <= delta + 2 TIE h); those
-    farther can neither be accepted nor tie with an accepted facet (:func:`_narrow` skips them)."""
-    return distance - 2.0 * moved <= qp_delta + 2.0 * TIE * qp_h
+    the point and the facet approached each other by at most ``approach`` (distance - approach <= delta
+    + 2 TIE h); those farther can neither be accepted nor tie with an accepted facet (:func:`_narrow`
+    skips them)."""
+    return distance - approach <= qp_delta + 2.0 * TIE * qp_h
 
 
 @numba.njit(cache=True, inline="always")
@@ -349,17 +350,18 @@ def find_candidates(qp_x, qp_body, qp_delta, tri, tri_body, qp_facet=None, wante
     return grouped + (None,)
 
 
-def project(candidates, qp_x, qp_n, qp_delta, qp_h, tri, tri_n, cos_min: float = 0.7, rows=None, moved=None):
+def project(candidates, qp_x, qp_n, qp_delta, qp_h, tri, tri_n, cos_min: float = 0.7, rows=None, approach=None):
     """Narrow phase (module docstring, step 3) over ``candidates`` = (offsets, facets, distances) of
     :func:`find_candidates`.
 
     Returns (facet (nq,) index into ``tri`` or -1, barycentrics (nq,3), normal n (nq,3), gap g (nq,)).
     Candidates found with a larger ``qp_delta`` (a skin) give the same result: only facets
     within ``qp_delta`` of the point are accepted. ``rows`` (nq,): the candidate row of each
-    point (default: point q has row q). ``moved``: the largest distance any point or triangle
-    node has moved since the candidates' distances were measured; a distance then is at
-    least the stored one - 2 moved, and candidates farther than delta by that bound are
-    skipped (the same result, cheaper; None or no distances: every candidate is projected).
+    point (default: point q has row q). ``approach``: the most any point and candidate triangle
+    can have approached each other since the candidates' distances were measured (2 x the
+    largest node move, or less, lists.py); a distance then is at least the stored one - approach,
+    and candidates farther than delta by that bound are skipped (the same result, cheaper; None
+    or no distances: every candidate is projected).
     """
     nq = len(qp_x)
     best_f = np.full(nq, -1, dtype=np.int64)
@@ -370,7 +372,7 @@ def project(candidates, qp_x, qp_n, qp_delta, qp_h, tri, tri_n, cos_min: float =
     if nq == 0 or len(cf) == 0:
         return best_f, best_bary, best_n, best_g
     rows = np.arange(nq) if rows is None else np.ascontiguousarray(rows, dtype=np.int64)
-    lower = np.zeros(0) if dist is None or moved is None else dist - 2.0 * moved
+    lower = np.zeros(0) if dist is None or approach is None else dist - approach
     _narrow(
         np.ascontiguousarray(qp_x), np.ascontiguousarray(qp_n), np.ascontiguousarray(qp_delta, dtype=float),
         np.ascontiguousarray(qp_h, dtype=float), rows, offsets, cf, lower, np.ascontiguousarray(tri),
