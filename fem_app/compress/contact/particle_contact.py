@@ -172,6 +172,14 @@ def _all_in_sorted(values: np.ndarray, sorted_keys: np.ndarray) -> bool:
     return bool(np.all(sorted_keys[pos] == values))
 
 
+def _in_sorted(values: np.ndarray, sorted_keys: np.ndarray) -> np.ndarray:
+    """(len(values),) bool: whether each entry of ``values`` occurs in the ascending array ``sorted_keys``."""
+    if len(sorted_keys) == 0:
+        return np.zeros(len(values), dtype=bool)
+    pos = np.minimum(np.searchsorted(sorted_keys, values), len(sorted_keys) - 1)
+    return sorted_keys[pos] == values
+
+
 def _point_keys(facet_nodes: np.ndarray, fi: np.ndarray, qi: np.ndarray) -> np.ndarray:
     """One opaque key per point: the sorted global nodes of its facet and its quadrature index."""
     rows = np.column_stack([np.sort(facet_nodes[fi], axis=1), qi]).astype(np.int64)
@@ -240,6 +248,7 @@ class ParticleContact:
         self.node_starts = np.array([r[0] for r in self.comm.allgather(self.owned_range)], dtype=np.int64)
         self.n_bodies = len(np.unique(np.concatenate(self.comm.allgather(np.unique(body[body >= 0])))))
         self.keys = None
+        self._covered = np.zeros(0, dtype=np.int64)  # (cell, opposite facet) codes whose couplings are in keys
         self.pattern_version = 0
         self._last_version_consumed = -1
         self._W = None
@@ -373,17 +382,25 @@ class ParticleContact:
         # closes a larger gap during the pass gets its slots allocated on insertion
         near = np.flatnonzero((g < PATTERN_GAP * h[fi])[keep])
         # one row per (cell, opposite facet): the points of a facet share their nodes
-        _, first = np.unique(self._pts.fi[near] * nf + self._pts.fj[near], return_index=True)
+        codes, first = np.unique(self._pts.fi[near] * nf + self._pts.fj[near], return_index=True)
         near = near[first]
-        required = assembly.pair_keys(self._pts.nodes[near], self._pts.owned[near], self.n_global)
-        missing = self.keys is None or not _all_in_sorted(required, self.keys)
+        # only the (cell, facet) pairs not seen since the working surface was made can need new couplings
+        if not same_surface:
+            self._covered = np.zeros(0, dtype=np.int64)
+        fresh = ~_in_sorted(codes, self._covered)
+        missing = self.keys is None or not _all_in_sorted(
+            assembly.pair_keys(self._pts.nodes[near[fresh]], self._pts.owned[near[fresh]], self.n_global), self.keys)
         if self.comm.allreduce(int(missing), op=MPI.MAX):
             # grow the pattern by what is missing; start afresh once it holds mostly stale couplings
+            required = assembly.pair_keys(self._pts.nodes[near], self._pts.owned[near], self.n_global)
             grown = required if self.keys is None else np.union1d(self.keys, required)
-            self.keys = required if len(grown) > PATTERN_SLACK * max(len(required), 1) else grown
+            restart = len(grown) > PATTERN_SLACK * max(len(required), 1)
+            self.keys = required if restart else grown
+            self._covered = codes if restart else np.union1d(self._covered, codes)
             self.pattern_version += 1
             changed = True
         else:
+            self._covered = np.union1d(self._covered, codes[fresh])
             changed = False
         npts = self.comm.allreduce(int(np.sum(self._pts.own_facet)), op=MPI.SUM)
         return SearchReport(points=npts, pattern_changed=changed, moved=moved, new_points=new_points,
