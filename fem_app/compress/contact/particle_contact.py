@@ -162,22 +162,17 @@ class PointStatic:
     fvj: np.ndarray
 
 
-def _all_in_sorted(values: np.ndarray, sorted_keys: np.ndarray) -> bool:
-    """Whether every entry of ``values`` occurs in the ascending array ``sorted_keys``."""
-    if len(values) == 0:
-        return True
-    if len(sorted_keys) == 0:
-        return False
-    pos = np.minimum(np.searchsorted(sorted_keys, values), len(sorted_keys) - 1)
-    return bool(np.all(sorted_keys[pos] == values))
-
-
 def _in_sorted(values: np.ndarray, sorted_keys: np.ndarray) -> np.ndarray:
     """(len(values),) bool: whether each entry of ``values`` occurs in the ascending array ``sorted_keys``."""
     if len(sorted_keys) == 0:
         return np.zeros(len(values), dtype=bool)
     pos = np.minimum(np.searchsorted(sorted_keys, values), len(sorted_keys) - 1)
     return sorted_keys[pos] == values
+
+
+def _all_in_sorted(values: np.ndarray, sorted_keys: np.ndarray) -> bool:
+    """Whether every entry of ``values`` occurs in the ascending array ``sorted_keys``."""
+    return bool(np.all(_in_sorted(values, sorted_keys)))
 
 
 def _point_keys(facet_nodes: np.ndarray, fi: np.ndarray, qi: np.ndarray) -> np.ndarray:
