@@ -11,6 +11,7 @@ Particle pairs (unbiased Nitsche with Coulomb friction, P1), in numpy/numba and 
 - :mod:`.surface`: the contact facets of each body, quadrature, corner normals;
 - :mod:`.search`: body pairs, candidate facets, closest point on a triangle (the
   projection y, lambda, n and the gap g = (y - x) . n);
+- :mod:`.lists`: candidate lists kept across searches, and the bounds that say they still hold;
 - :mod:`.material_np`: the Piola stress P(F) and tangent A(F) the kernels need;
 - :mod:`.kernels`: per-point residual and Jacobian blocks (pressure, friction, jump);
 - :mod:`.assembly`: the matrix pattern of the couplings and block insertion;
