@@ -169,9 +169,10 @@ def test_run_under_mpi_equals_serial(tmp_path, monkeypatch, per_rank):
     # forces here are ~1e-7, the drag's remainder, so a relative tolerance alone would test noise.
     from fem_app.compress.config import CompressConfig
 
-    atol = CompressConfig().snes_atol
+    defaults = CompressConfig()
+    atol = defaults.snes_atol
     abs_tol = {"plate_force": atol, "bottom_force": atol, "volume_fraction": 1e-12,
-               "max_penetration": atol / (CompressConfig().youngs_modulus * 0.06)}
+               "max_penetration": atol / (defaults.youngs_modulus * 0.06)}
     for a, b in zip(ser, par):
         for k, tol in abs_tol.items():
             assert b[k] == pytest.approx(a[k], rel=1e-6, abs=tol), k
